@@ -1,0 +1,391 @@
+"""Robots: a URDF file or an ``example-robot-data`` name → Pinocchio model → the
+constant arrays the recursions of :mod:`motionopt.dynamics` need.
+
+Every supported joint has one degree of freedom, so joint ``k`` (Pinocchio joint
+id ``k + 1``) owns velocity index ``k``; ``q`` here is always the joint angle or
+displacement, shape ``(nv,)``. Continuous (unbounded) joints, which Pinocchio
+stores as ``(cos θ, sin θ)``, are converted by :meth:`Robot.to_pinocchio`.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import MotionoptError, did_you_mean
+
+__all__ = ["Robot", "load_robot", "example_robot_names"]
+
+_REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
+_CONTINUOUS = {"JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2, "JointModelRevoluteUnboundedUnaligned": None}
+_PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2, "JointModelPrismaticUnaligned": None}
+_ADVICE = {
+    "JointModelFreeFlyer": "a floating base: load it with a fixed base (load_robot(..., fixed_base=True), "
+    "or --fixed-base on the command line)",
+    "JointModelSpherical": "a spherical joint: replace it in the URDF by three revolute joints, or lock it",
+    "JointModelSphericalZYX": "a spherical joint: replace it in the URDF by three revolute joints, or lock it",
+    "JointModelPlanar": "a planar joint: replace it in the URDF by two prismatic and one revolute joint, or lock it",
+    "JointModelTranslation": "a 3-dof translation joint: replace it by three prismatic joints, or lock it",
+}
+
+
+@dataclass(eq=False)
+class Robot:
+    """A fixed-base robot with 1-dof joints, ready for the batched recursions.
+
+    Attributes:
+        name: Short name (example-robot-data name or URDF file stem).
+        source: What it was loaded from (a name or an absolute URDF path).
+        model: The Pinocchio model (after locking, if any).
+        visual_model: Pinocchio visual geometry, or ``None`` if it could not be loaded.
+        joint_names: ``nv`` joint names, in velocity order.
+        parents: ``(nv,)`` parent joint index, ``-1`` for the base.
+        placements: ``nv`` ``pin.SE3``, joint frame in parent joint frame at q = 0.
+        motion_subspace: ``(nv, 6)`` joint screw S_k in its own frame (linear, angular).
+        inertias: ``nv`` ``pin.Inertia`` of each joint's body, in the joint frame.
+        continuous: ``(nv,)`` bool, joints stored by Pinocchio as (cos, sin).
+        lower, upper: ``(nv,)`` position limits [rad or m] (±inf where unbounded).
+        velocity_limit, effort_limit: ``(nv,)`` [rad/s or m/s], [N·m or N].
+        gravity: ``pin.Motion``; Pinocchio's convention: the base accelerates by −gravity.
+        locked: the joints fixed at load time, name → value.
+    """
+
+    name: str
+    source: str
+    model: pin.Model
+    visual_model: pin.GeometryModel | None
+    joint_names: list[str]
+    parents: np.ndarray
+    placements: list[pin.SE3]
+    motion_subspace: np.ndarray
+    inertias: list[pin.Inertia]
+    continuous: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+    effort_limit: np.ndarray
+    locked: dict[str, float] = field(default_factory=dict)
+    fixed_base: bool = False
+
+    # Arrays derived once for the recursions (see motionopt.dynamics).
+    revolute: np.ndarray = field(init=False)
+    axis: np.ndarray = field(init=False)
+    placement_rotation: np.ndarray = field(init=False)
+    placement_translation: np.ndarray = field(init=False)
+    inertia_matrix: np.ndarray = field(init=False)
+    children: list[list[int]] = field(init=False)
+
+    def __post_init__(self) -> None:
+        S = self.motion_subspace
+        self.revolute = np.linalg.norm(S[:, 3:], axis=1) > 0.5
+        self.axis = np.where(self.revolute[:, None], S[:, 3:], S[:, :3])
+        self.placement_rotation = np.array([M.rotation for M in self.placements]).reshape(-1, 3, 3)
+        self.placement_translation = np.array([M.translation for M in self.placements]).reshape(-1, 3)
+        self.inertia_matrix = np.array([I.matrix() for I in self.inertias]).reshape(-1, 6, 6)
+        self.children = [[c for c in range(self.nv) if self.parents[c] == k] for k in range(self.nv)]
+
+    @property
+    def nv(self) -> int:
+        """Number of joints (= degrees of freedom)."""
+        return len(self.joint_names)
+
+    @property
+    def gravity(self) -> pin.Motion:
+        return self.model.gravity
+
+    @property
+    def armature(self) -> np.ndarray:
+        """``(nv,)`` rotor inertia added to the diagonal of M, as Pinocchio's rnea does."""
+        return np.asarray(self.model.armature, dtype=float).copy()
+
+    def neutral(self) -> np.ndarray:
+        """``(nv,)`` the neutral configuration, as angles/displacements."""
+        return self.from_pinocchio(pin.neutral(self.model))
+
+    def to_pinocchio(self, q: np.ndarray) -> np.ndarray:
+        """Angles ``(..., nv)`` → Pinocchio configuration ``(..., nq)`` (cos/sin for continuous joints)."""
+        q = np.asarray(q, dtype=float)
+        if not self.continuous.any():
+            return q.copy()
+        cols = []
+        for k in range(self.nv):
+            if self.continuous[k]:
+                cols += [np.cos(q[..., k]), np.sin(q[..., k])]
+            else:
+                cols.append(q[..., k])
+        return np.stack(cols, axis=-1)
+
+    def from_pinocchio(self, q_pin: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration ``(..., nq)`` → angles ``(..., nv)``."""
+        q_pin = np.asarray(q_pin, dtype=float)
+        cols, i = [], 0
+        for k in range(self.nv):
+            if self.continuous[k]:
+                cols.append(np.arctan2(q_pin[..., i + 1], q_pin[..., i]))
+                i += 2
+            else:
+                cols.append(q_pin[..., i])
+                i += 1
+        return np.stack(cols, axis=-1)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
+
+
+def example_robot_names() -> list[str]:
+    """Names that ``example_robot_data.load`` knows."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return sorted(ROBOTS)
+
+
+def load_robot(
+    source: str | os.PathLike,
+    *,
+    lock: dict[str, float] | None = None,
+    fixed_base: bool = False,
+) -> Robot:
+    """Load a robot from a URDF path or an ``example-robot-data`` name.
+
+    Args:
+        source: Path to a ``.urdf`` file, or a name such as ``"ur5"``, ``"panda"``.
+        lock: Joints to fix, ``{"joint_name": value}`` [rad or m]; built with
+            Pinocchio's ``buildReducedModel``. The remaining joints keep their order.
+        fixed_base: Drop a floating root joint (legged robots of example-robot-data
+            are loaded with one) and fix the base at the origin.
+
+    Raises:
+        MotionoptError: the file or name is unknown or unreadable, the URDF is
+            malformed, or a joint is not supported (the message names it).
+    """
+    text = os.fspath(source)
+    path = Path(text).expanduser()
+    looks_like_path = path.suffix.lower() in (".urdf", ".xml") or os.sep in text or path.exists()
+    if looks_like_path:
+        model, visual, name, src = _load_urdf(path, fixed_base)
+    else:
+        model, visual, name, src = _load_example(text, fixed_base)
+    if lock:
+        model, visual = _lock(model, visual, lock)
+    return _from_model(model, visual, name, src, dict(lock or {}), fixed_base)
+
+
+def _load_example(name: str, fixed_base: bool):
+    names = example_robot_names()
+    if name not in names:
+        raise MotionoptError(
+            f"unknown robot {name!r}: not a file and not an example-robot-data name{did_you_mean(name, names)}"
+            " (`motionopt robots` lists them)"
+        )
+    import example_robot_data as erd
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            wrapper = erd.load(name)
+        except Exception as exc:  # the loader's own failure (a missing file of its package)
+            raise MotionoptError(f"example-robot-data could not load {name!r}: {exc}") from None
+    model, visual = wrapper.model, wrapper.visual_model
+    root = model.joints[1].shortname() if model.njoints > 1 else ""
+    if fixed_base and root == "JointModelFreeFlyer":
+        model, _, visual = _build_from_urdf(Path(wrapper.urdf), fixed_base=True)
+    return model, visual, name, name
+
+
+def _load_urdf(path: Path, fixed_base: bool):
+    if not path.exists():
+        raise MotionoptError(f"URDF file not found: {path}")
+    if path.is_dir():
+        raise MotionoptError(f"URDF path is a directory, not a file: {path}")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MotionoptError(f"cannot read URDF file {path}: {exc.__class__.__name__}: {exc}") from None
+    _check_urdf_text(text, path)
+    model, _, visual = _build_from_urdf(path.resolve(), fixed_base)
+    return model, visual, path.stem, str(path.resolve())
+
+
+def _check_urdf_text(text: str, path: Path) -> None:
+    """Catch the common URDF mistakes with a message that names them."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise MotionoptError(f"URDF {path} is not valid XML: {exc}") from None
+    if root.tag != "robot":
+        raise MotionoptError(f"URDF {path}: the root element is <{root.tag}>, expected <robot>")
+    links = {link.get("name"): link for link in root.findall("link")}
+    if not links:
+        raise MotionoptError(f"URDF {path} has no <link>")
+    movable = []
+    for joint in root.findall("joint"):
+        jname = joint.get("name")
+        for tag in ("parent", "child"):
+            el = joint.find(tag)
+            ref = None if el is None else el.get("link")
+            if ref not in links:
+                raise MotionoptError(
+                    f"URDF {path}: joint {jname!r} references {tag} link {ref!r}, which is not defined"
+                    + did_you_mean(str(ref), [n for n in links if n])
+                )
+        if joint.get("type") not in ("fixed", None):
+            movable.append(joint)
+    if not movable:
+        raise MotionoptError(f"URDF {path} has no movable joint (all joints are fixed)")
+    # A moving link subtree without any mass makes the mass matrix singular.
+    child_of: dict[str, list[str]] = {}
+    for joint in root.findall("joint"):
+        child_of.setdefault(joint.find("parent").get("link"), []).append(joint.find("child").get("link"))
+
+    def subtree_mass(link: str) -> float:
+        el = links[link].find("inertial/mass")
+        own = float(el.get("value", 0.0)) if el is not None else 0.0
+        return own + sum(subtree_mass(c) for c in child_of.get(link, []))
+
+    for joint in movable:
+        child = joint.find("child").get("link")
+        if subtree_mass(child) <= 0.0:
+            raise MotionoptError(
+                f"URDF {path}: joint {joint.get('name')!r} moves link {child!r}, which has no <inertial> "
+                "(nor do the links after it); give it a mass and inertia, or make the joint fixed"
+            )
+
+
+def _package_dirs(path: Path) -> list[str]:
+    dirs = [str(p) for p in list(path.parents)[:4]]
+    try:
+        import example_robot_data
+
+        dirs.append(str(Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / ".."))
+    except Exception:
+        pass
+    return dirs
+
+
+def _build_from_urdf(path: Path, fixed_base: bool):
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:
+        raise MotionoptError(f"Pinocchio cannot parse URDF {path}: {exc}") from None
+    visual = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=_package_dirs(path))
+    except Exception as exc:
+        warnings.warn(
+            f"visual geometry of {path.name} could not be loaded ({exc}); dynamics are unaffected, "
+            "the viewer draws the robot without the missing meshes",
+            stacklevel=3,
+        )
+        visual = _visual_without_missing_meshes(model, path)
+    return model, None, visual
+
+
+def _visual_without_missing_meshes(model: pin.Model, path: Path) -> pin.GeometryModel | None:
+    """Rebuild the visual model from the URDF with the visuals whose mesh file is missing removed."""
+    root = ET.fromstring(path.read_text())
+    dirs = _package_dirs(path)
+    for link in root.findall("link"):
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is not None and not _mesh_exists(mesh.get("filename", ""), path, dirs):
+                link.remove(visual)
+    try:
+        return pin.buildGeomFromUrdfString(model, ET.tostring(root, encoding="unicode"), pin.GeometryType.VISUAL, package_dirs=dirs)
+    except Exception:
+        return None
+
+
+def _mesh_exists(uri: str, path: Path, dirs: list[str]) -> bool:
+    if uri.startswith("package://"):
+        rel = uri[len("package://") :]
+        return any((Path(d) / rel).exists() for d in dirs)
+    if uri.startswith("file://"):
+        uri = uri[len("file://") :]
+    p = Path(uri)
+    return p.exists() if p.is_absolute() else (path.parent / p).exists()
+
+
+def _lock(model: pin.Model, visual, lock: dict[str, float]):
+    q_ref = pin.neutral(model)
+    ids = []
+    for jname, value in lock.items():
+        if not model.existJointName(jname):
+            raise MotionoptError(
+                f"cannot lock joint {jname!r}: the robot has no such joint"
+                + did_you_mean(jname, [model.names[i] for i in range(1, model.njoints)])
+            )
+        jid = model.getJointId(jname)
+        joint = model.joints[jid]
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise MotionoptError(f"lock value of joint {jname!r} must be a number, got {value!r}") from None
+        if not np.isfinite(value):
+            raise MotionoptError(f"lock value of joint {jname!r} must be finite, got {value}")
+        if joint.nq == 1:
+            q_ref[joint.idx_q] = value
+        elif joint.nq == 2 and joint.nv == 1:
+            q_ref[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
+        # multi-dof joints are locked at their neutral configuration
+        ids.append(jid)
+    if visual is not None:
+        model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
+    else:
+        model = pin.buildReducedModel(model, ids, q_ref)
+    return model, visual
+
+
+def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, fixed_base: bool) -> Robot:
+    data = model.createData()
+    if model.njoints <= 1:
+        raise MotionoptError(f"robot {name!r} has no movable joint (after locking)")
+    joint_names, parents, placements, S, inertias, continuous = [], [], [], [], [], []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        kind = joint.shortname()
+        jname = model.names[jid]
+        if kind not in _REVOLUTE and kind not in _CONTINUOUS and kind not in _PRISMATIC:
+            what = _ADVICE.get(kind, f"a {kind} joint, which motionopt does not support: lock it (lock={{{jname!r}: value}})")
+            raise MotionoptError(f"robot {name!r}: joint {jname!r} is {what}")
+        if joint.idx_v != jid - 1:
+            raise MotionoptError(f"robot {name!r}: joint {jname!r} is not a plain 1-dof joint (mimic?); lock it")
+        jdata = joint.createData()
+        joint.calc(jdata, pin.neutral(model))
+        s = np.array(jdata.S).reshape(6)
+        joint_names.append(jname)
+        parents.append(model.parents[jid] - 1)
+        placements.append(model.jointPlacements[jid].copy())
+        S.append(s)
+        inertias.append(model.inertias[jid].copy())
+        continuous.append(kind in _CONTINUOUS)
+    del data
+    continuous = np.array(continuous)
+    lower = np.array([model.lowerPositionLimit[model.joints[j].idx_q] for j in range(1, model.njoints)])
+    upper = np.array([model.upperPositionLimit[model.joints[j].idx_q] for j in range(1, model.njoints)])
+    lower[continuous], upper[continuous] = -np.inf, np.inf
+    return Robot(
+        name=name,
+        source=source,
+        model=model,
+        visual_model=visual,
+        joint_names=joint_names,
+        parents=np.array(parents, dtype=int),
+        placements=placements,
+        motion_subspace=np.array(S),
+        inertias=inertias,
+        continuous=continuous,
+        lower=lower,
+        upper=upper,
+        velocity_limit=np.array(model.velocityLimit, dtype=float).copy(),
+        effort_limit=np.array(model.effortLimit, dtype=float).copy(),
+        locked=locked,
+        fixed_base=fixed_base,
+    )
