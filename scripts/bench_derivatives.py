@@ -1,0 +1,262 @@
+#!/usr/bin/env python
+"""Benchmark motionopt's batched RNEA and its derivatives against per-sample Pinocchio loops.
+
+For each robot and batch size N, times (median of repeated runs, same process, same inputs):
+
+- rnea:        ``dynamics.rnea``                          vs a loop of ``pinocchio.rnea``
+- first:       ``dynamics.rnea_derivatives``              vs a loop of ``pinocchio.computeRNEADerivatives``
+                                                             (copying dtau_dq, dtau_dv, M out)
+- second:      ``dynamics.rnea_second_order_derivatives`` vs central finite differences of
+                                                             Pinocchio's first derivatives (4·nv calls/sample)
+- contraction: ``dynamics.rnea_second_order_contraction`` vs the same finite differences (the
+                                                             einsum contraction is not added to Pinocchio's time)
+
+Outputs are checked against Pinocchio once per robot before anything is timed.
+
+Usage: python scripts/bench_derivatives.py [--quick] [--robots ...] [--samples 1 10 100 1000] [--markdown OUT.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import motionopt
+from motionopt import dynamics
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = ["robots/two_link_planar.urdf", "ur5", "talos_arm", "panda"]
+SAMPLES = [1, 10, 100, 200, 1000]
+KINDS = ["rnea", "first", "second", "contraction"]
+FD_STEP = 1e-5
+
+
+def load(name: str) -> motionopt.Robot:
+    path = Path(name)
+    if path.suffix.lower() == ".urdf" and not path.is_absolute():
+        name = str(ROOT / path)
+    return motionopt.load_robot(name)
+
+
+def random_state(robot: motionopt.Robot, N: int, rng: np.random.Generator):
+    lo = np.maximum(robot.lower, -np.pi)
+    hi = np.minimum(robot.upper, np.pi)
+    q = lo + (hi - lo) * rng.random((N, robot.nv))
+    v, a, lam = rng.uniform(-2.0, 2.0, (3, N, robot.nv))
+    return q, v, a, lam
+
+
+# --- Pinocchio baselines: what a user would write, one sample at a time -------------------------
+
+
+def pin_rnea(model, data, qp, v, a):
+    tau = np.empty_like(v)
+    for k in range(len(v)):
+        tau[k] = pin.rnea(model, data, qp[k], v[k], a[k])
+    return tau
+
+
+def pin_first(model, data, qp, v, a):
+    N, n = v.shape
+    dq, dv, M = np.empty((3, N, n, n))
+    for k in range(N):
+        pin.computeRNEADerivatives(model, data, qp[k], v[k], a[k])
+        dq[k], dv[k], M[k] = data.dtau_dq, data.dtau_dv, data.M
+    return dq, dv, M
+
+
+def pin_second_fd(robot, data, q, v, a, h=FD_STEP):
+    """(d2tau_dq2, d2tau_dv2, d2tau_dqdv, d2tau_dadq) by central differences, motionopt's layout."""
+    model = robot.model
+    N, n = v.shape
+    E = h * np.eye(n)
+    qq, vv, qv, aq = np.empty((4, N, n, n, n))
+    for k in range(N):
+        Qp, Qm = robot.to_pinocchio(q[k] + E), robot.to_pinocchio(q[k] - E)
+        qk, Vp, Vm = robot.to_pinocchio(q[k]), v[k] + E, v[k] - E
+        for l in range(n):
+            pin.computeRNEADerivatives(model, data, Qp[l], v[k], a[k])
+            qq[k, :, :, l], qv[k, :, l, :], aq[k, :, :, l] = data.dtau_dq, data.dtau_dv, data.M
+            pin.computeRNEADerivatives(model, data, Qm[l], v[k], a[k])
+            qq[k, :, :, l] -= data.dtau_dq
+            qv[k, :, l, :] -= data.dtau_dv
+            aq[k, :, :, l] -= data.M
+            pin.computeRNEADerivatives(model, data, qk, Vp[l], a[k])
+            vv[k, :, :, l] = data.dtau_dv
+            pin.computeRNEADerivatives(model, data, qk, Vm[l], a[k])
+            vv[k, :, :, l] -= data.dtau_dv
+    for x in (qq, vv, qv, aq):
+        x /= 2 * h
+    return qq, vv, qv, aq
+
+
+# --- correctness, then timing --------------------------------------------------------------------
+
+
+def check(robot: motionopt.Robot, rng: np.random.Generator) -> None:
+    """Abort unless our outputs agree with Pinocchio's (never time a wrong result)."""
+    q, v, a, lam = random_state(robot, 8, rng)
+    data, qp = robot.model.createData(), robot.to_pinocchio(q)
+    ours_second = dynamics.rnea_second_order_derivatives(robot, q, v, a)
+    c = dynamics.rnea_second_order_contraction(robot, q, v, a, lam)
+    fd = pin_second_fd(robot, data, q, v, a)
+    checks = [
+        ("rnea", [dynamics.rnea(robot, q, v, a)], [pin_rnea(robot.model, data, qp, v, a)], 1e-10),
+        ("first derivatives", dynamics.rnea_derivatives(robot, q, v, a), pin_first(robot.model, data, qp, v, a), 1e-9),
+        # finite differences are accurate to ~1e-9 relative here; this catches wrong formulas, not rounding
+        ("second derivatives vs FD", ours_second, fd, 1e-6 * max(1.0, max(np.abs(x).max() for x in fd))),
+        (
+            "contraction vs full tensor",
+            [c.qq, c.vv, c.qv, c.aq],
+            [np.einsum("ki,kijl->kjl", lam, x) for x in ours_second],
+            1e-9,
+        ),
+    ]
+    for what, ours, ref, tol in checks:
+        err = max(np.abs(x - y).max() for x, y in zip(ours, ref, strict=True))
+        if not err <= tol:
+            sys.exit(f"ABORT: {robot.name}: {what} differ from Pinocchio by {err:.3g} > {tol:.3g}; not timing.")
+    print(f"# check {robot.name}: rnea, first (vs Pinocchio), second (vs FD), contraction OK", flush=True)
+
+
+def median_time(fn, min_time: float, min_repeats: int) -> float:
+    """Median wall time [s] of fn() after one warm-up call; repeats until ≥ min_time total and ≥ min_repeats."""
+    fn()
+    times: list[float] = []
+    while len(times) < min_repeats or sum(times) < min_time:
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench(robot: motionopt.Robot, N: int, rng: np.random.Generator, min_time: float, min_repeats: int) -> dict:
+    """One table row: (ours, pinocchio) median times [ms] for each of KINDS at batch size N."""
+    q, v, a, lam = random_state(robot, N, rng)
+    model, data, qp = robot.model, robot.model.createData(), robot.to_pinocchio(q)
+
+    def t(fn) -> float:
+        return 1e3 * median_time(fn, min_time, min_repeats)
+
+    fd = t(lambda: pin_second_fd(robot, data, q, v, a))
+    return {
+        "robot": robot.name,
+        "nv": robot.nv,
+        "N": N,
+        "rnea": (t(lambda: dynamics.rnea(robot, q, v, a)), t(lambda: pin_rnea(model, data, qp, v, a))),
+        "first": (t(lambda: dynamics.rnea_derivatives(robot, q, v, a)), t(lambda: pin_first(model, data, qp, v, a))),
+        "second": (t(lambda: dynamics.rnea_second_order_derivatives(robot, q, v, a)), fd),
+        "contraction": (t(lambda: dynamics.rnea_second_order_contraction(robot, q, v, a, lam)), fd),
+    }
+
+
+# --- output --------------------------------------------------------------------------------------
+
+HEADER = ["robot", "nv", "N"] + [f"{k} {c}" for k in KINDS for c in ("ours [ms]", "pin [ms]", "ratio")]
+WIDTHS = [16, 3, 5] + [9, 9, 6] * len(KINDS)
+
+
+def cells(row: dict) -> list[str]:
+    out = [row["robot"], str(row["nv"]), str(row["N"])]
+    for k in KINDS:
+        ours, ref = row[k]
+        out += [f"{ours:.3f}", f"{ref:.3f}", f"{ref / ours:.2f}"]
+    return out
+
+
+def format_row(row: dict) -> str:
+    return " ".join(c.rjust(w) for c, w in zip(cells(row), WIDTHS, strict=True))
+
+
+def table(rows: list[dict], markdown: bool = False) -> str:
+    """The results table, plain text (aligned columns) or Markdown."""
+    if markdown:
+        lines = ["| " + " | ".join(HEADER) + " |", "|" + "---:|" * len(HEADER)]
+        return "\n".join(lines + ["| " + " | ".join(cells(r)) + " |" for r in rows])
+    groups = " " * 26 + " ".join(f" {k} ".center(26, "-") for k in KINDS)
+    short = ["robot", "nv", "N"] + ["ours[ms]", "pin[ms]", "ratio"] * len(KINDS)
+    head = " ".join(h.rjust(w) for h, w in zip(short, WIDTHS, strict=True))
+    return "\n".join([groups, head] + [format_row(r) for r in rows])
+
+
+def verdicts(rows: list[dict]) -> list[str]:
+    row = next((r for r in rows if r["robot"] == "talos_arm" and r["N"] == 200), None)
+    if row is None:
+        return ["Targets not evaluated (needs talos_arm with N = 200)."]
+    first, second, contr = (row[k][1] / row[k][0] for k in ("first", "second", "contraction"))
+    ok = lambda b: "MET" if b else "NOT MET"  # noqa: E731
+    return [
+        f"Target 1 (talos_arm, N=200): first derivatives no slower than the Pinocchio loop: "
+        f"ratio {first:.2f} (need >= 1) -> {ok(first >= 1.0)}",
+        f"Target 2 (talos_arm, N=200): second derivatives >= 3x faster than Pinocchio FD: "
+        f"ratio {second:.2f} (need >= 3) -> {ok(second >= 3.0)}",
+        f"(info) contraction vs Pinocchio FD at the same point: ratio {contr:.2f}",
+    ]
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        model = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+        cpu = f"{cpu} ({model})"
+    except (OSError, StopIteration):
+        pass
+    return (
+        f"machine: {cpu}, {os.cpu_count()} CPUs, {platform.system()} | python {platform.python_version()}, "
+        f"numpy {np.__version__}, pinocchio {pin.__version__}, motionopt {motionopt.__version__}"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="short smoke run: N = 10 200, fewer repeats")
+    parser.add_argument("--robots", nargs="+", default=ROBOTS, help="URDF paths (relative to the repo) or names")
+    parser.add_argument("--samples", nargs="+", type=int, default=None, help=f"batch sizes N (default {SAMPLES})")
+    parser.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    args = parser.parse_args(argv)
+    samples = args.samples or ([10, 200] if args.quick else SAMPLES)
+    min_time, min_repeats = (0.02, 3) if args.quick else (0.2, 5)
+    command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])
+    info = [
+        machine(),
+        f"timing: median of >= {min_repeats} runs and >= {min_time} s per cell, after one warm-up; "
+        f"FD step {FD_STEP:g}; ratio = pinocchio / ours (> 1: motionopt faster)",
+    ]
+    print("\n".join(info), flush=True)
+
+    rng = np.random.default_rng(0)
+    rows: list[dict] = []
+    robots = [load(name) for name in args.robots]
+    for robot in robots:
+        check(robot, rng)
+    print(table([]), flush=True)
+    for robot in robots:
+        for N in samples:
+            rows.append(bench(robot, N, rng, min_time, min_repeats))
+            print(format_row(rows[-1]), flush=True)
+    print("\n" + table(rows) + "\n\n" + "\n".join(verdicts(rows)))
+    if args.markdown:
+        md = [
+            f"Command: `{command}`",
+            "",
+            *(f"- {x}" for x in info),
+            "",
+            table(rows, markdown=True),
+            "",
+            *(f"- {x}" for x in verdicts(rows)),
+        ]
+        Path(args.markdown).write_text("\n".join(md) + "\n")
+        print(f"\nwrote {args.markdown}")
+
+
+if __name__ == "__main__":
+    main()
