@@ -1,7 +1,49 @@
-"""motionopt: minimum-effort robot motions with exact second-order dynamics derivatives."""
+"""motionopt: minimum-effort robot motions with exact second-order dynamics derivatives.
 
+Data flows one way: robot → dynamics → spline → problem → solvers → results → plots / viewer / CLI.
+
+    robot = motionopt.load_robot("ur5")
+    problem = motionopt.MotionProblem(robot, q0, qf, tf=2.0, control_points=9)
+    result = motionopt.solve(problem, method="newton")
+    result.save("ur5.json")
+    motionopt.replay(result, html="ur5.html")
+"""
+
+from .dynamics import (
+    SecondOrderContraction,
+    rnea,
+    rnea_derivatives,
+    rnea_second_order_contraction,
+    rnea_second_order_derivatives,
+)
 from .exceptions import MotionoptError
+from .problem import MotionProblem, Trajectory
+from .problem_file import load_problem
+from .replay import replay
+from .results import load_result, save_result
 from .robot import Robot, example_robot_names, load_robot
+from .solvers import SolveResult, solve
+from .study import compare
 
-__all__ = sorted(["MotionoptError", "Robot", "example_robot_names", "load_robot"])
 __version__ = "0.1.0"
+
+__all__ = [
+    "MotionProblem",
+    "MotionoptError",
+    "Robot",
+    "SecondOrderContraction",
+    "SolveResult",
+    "Trajectory",
+    "compare",
+    "example_robot_names",
+    "load_problem",
+    "load_result",
+    "load_robot",
+    "replay",
+    "rnea",
+    "rnea_derivatives",
+    "rnea_second_order_contraction",
+    "rnea_second_order_derivatives",
+    "save_result",
+    "solve",
+]

@@ -34,6 +34,7 @@
       <material name="orange"><color rgba="0.9 0.5 0.1 1"/></material>
     </visual>
   </link>
+  <link name="tip"/>
   <joint name="shoulder" type="revolute">
     <parent link="base"/>
     <child link="link1"/>
@@ -47,5 +48,10 @@
     <origin xyz="1 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-3.14159" upper="3.14159" effort="1000" velocity="100"/>
+  </joint>
+  <joint name="tip_joint" type="fixed">
+    <parent link="link2"/>
+    <child link="tip"/>
+    <origin xyz="1 0 0" rpy="0 0 0"/>
   </joint>
 </robot>
