@@ -22,18 +22,21 @@ from .dynamics import rnea, rnea_derivatives, rnea_second_order_contraction, rne
 from .exceptions import MotionoptError
 from .robot import Robot
 
-__all__ = ["CheckRow", "check_robot", "format_report", "random_states", "pinocchio_second_order_fd"]
+__all__ = ["CheckRow", "check_robot", "format_report", "pinocchio_second_order_fd", "random_states"]
 
-# Relative tolerances. The first two are analytic-vs-analytic (rounding only, ~1e-14
-# observed); FD: central differences with h = 1e-6 have truncation ~h²|∂⁴τ| and
-# rounding ~eps|∂τ|/h, i.e. 1e-9..1e-8 relative; symmetry and the contraction are
-# the same numbers summed in another order.
+# Relative tolerances. The first two are analytic vs analytic (rounding only, ~1e-15
+# observed). FD: central differences along q with h = 1e-6 have truncation
+# ~h²|∂⁴τ| and rounding ~eps|∂τ|/h, i.e. 1e-9..1e-8 relative; along v the first
+# derivatives are quadratic, so the central difference is exact and a large step
+# (1e-2) leaves only rounding. Symmetry and the contraction compare the same
+# numbers summed in another order.
 TOL_RNEA = 1e-10
 TOL_FIRST = 1e-9
 TOL_FD = 1e-6
 TOL_SYMMETRY = 1e-10
 TOL_CONTRACTION = 1e-12
-FD_STEP = 1e-6
+FD_STEP_Q = 1e-6
+FD_STEP_V = 1e-2
 
 
 @dataclass(frozen=True)
@@ -72,9 +75,10 @@ def _pinocchio_first(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray,
 
 
 def pinocchio_second_order_fd(
-    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, h: float = FD_STEP
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, hq: float = FD_STEP_Q, hv: float = FD_STEP_V
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Central differences of Pinocchio's analytic first derivatives at one sample ``(nv,)``.
+    """Central differences (steps ``hq`` along q, ``hv`` along v) of Pinocchio's analytic
+    first derivatives at one sample ``(nv,)``.
 
     Returns ``(d2tau_dq2, d2tau_dv2, d2tau_dqdv, d2tau_dadq)``, each ``(nv, nv, nv)``, in
     the layout of :func:`motionopt.dynamics.rnea_second_order_derivatives`; ∂M/∂q
@@ -89,16 +93,22 @@ def pinocchio_second_order_fd(
 
     for l in range(n):
         e = np.zeros(n)
-        e[l] = h
+        e[l] = hq
         dq_p, _, _ = _pinocchio_first(robot, data, q + e, v, a)
         dq_m, _, _ = _pinocchio_first(robot, data, q - e, v, a)
-        qq[:, :, l] = (dq_p - dq_m) / (2 * h)
+        qq[:, :, l] = (dq_p - dq_m) / (2 * hq)
+        aq[:, :, l] = (crba(q + e) - crba(q - e)) / (2 * hq)
+        e[l] = hv
         dq_p, dv_p, _ = _pinocchio_first(robot, data, q, v + e, a)
         dq_m, dv_m, _ = _pinocchio_first(robot, data, q, v - e, a)
-        vv[:, :, l] = (dv_p - dv_m) / (2 * h)
-        qv[:, :, l] = (dq_p - dq_m) / (2 * h)
-        aq[:, :, l] = (crba(q + e) - crba(q - e)) / (2 * h)
+        vv[:, :, l] = (dv_p - dv_m) / (2 * hv)
+        qv[:, :, l] = (dq_p - dq_m) / (2 * hv)
     return qq, vv, qv, aq
+
+
+def _stack(per_sample: list[tuple[np.ndarray, ...]]) -> list[np.ndarray]:
+    """Per-sample tuples of arrays → one array per tuple entry, samples first."""
+    return [np.array(x) for x in zip(*per_sample, strict=True)]
 
 
 def _row(name: str, x: np.ndarray, ref: np.ndarray, tol: float) -> CheckRow:
@@ -128,8 +138,8 @@ def check_robot(robot: Robot, samples: int = 5, seed: int = 0) -> list[CheckRow]
     model, data = robot.model, robot.model.createData()
 
     tau_ref = np.array([pin.rnea(model, data, robot.to_pinocchio(q[k]), v[k], a[k]) for k in range(samples)])
-    first_ref = [np.array(x) for x in zip(*(_pinocchio_first(robot, data, q[k], v[k], a[k]) for k in range(samples)))]
-    fd_ref = [np.array(x) for x in zip(*(pinocchio_second_order_fd(robot, q[k], v[k], a[k]) for k in range(samples)))]
+    first_ref = _stack([_pinocchio_first(robot, data, q[k], v[k], a[k]) for k in range(samples)])
+    fd_ref = _stack([pinocchio_second_order_fd(robot, q[k], v[k], a[k]) for k in range(samples)])
 
     tau = rnea(robot, q, v, a)
     first = rnea_derivatives(robot, q, v, a)
@@ -139,12 +149,12 @@ def check_robot(robot: Robot, samples: int = 5, seed: int = 0) -> list[CheckRow]
     expected = np.concatenate([np.einsum("ki,kijl->kjl", lam, h) for h in second], axis=1)
 
     rows = [_row("tau vs pinocchio.rnea", tau, tau_ref, TOL_RNEA)]
-    for name, x, ref in zip(("dtau_dq", "dtau_dv", "dtau_da = M"), first, first_ref):
+    for name, x, ref in zip(("dtau_dq", "dtau_dv", "dtau_da = M"), first, first_ref, strict=True):
         rows.append(_row(f"{name} vs computeRNEADerivatives", x, ref, TOL_FIRST))
-    for name, x, ref in zip(("d2tau_dq2", "d2tau_dv2", "d2tau_dqdv"), second[:3], fd_ref[:3]):
+    for name, x, ref in zip(("d2tau_dq2", "d2tau_dv2", "d2tau_dqdv"), second[:3], fd_ref[:3], strict=True):
         rows.append(_row(f"{name} vs FD of Pinocchio", x, ref, TOL_FD))
     rows.append(_row("d2tau_dadq vs FD of pinocchio.crba", second[3], fd_ref[3], TOL_FD))
-    for name, x in zip(("d2tau_dq2", "d2tau_dv2"), second[:2]):
+    for name, x in zip(("d2tau_dq2", "d2tau_dv2"), second[:2], strict=True):
         rows.append(_row(f"{name} symmetry (j <-> l)", x, np.swapaxes(x, -1, -2), TOL_SYMMETRY))
     rows.append(_row("sum_i lam_i d2tau_i vs einsum", contracted, expected, TOL_CONTRACTION))
     return rows
@@ -158,10 +168,9 @@ def format_report(robot: Robot, rows: list[CheckRow]) -> str:
         f"check of robot {robot.name!r} (nv = {robot.nv}) against Pinocchio {pin.__version__}, {samples} samples",
         f"{'quantity':<{width}}  {'max abs err':>11}  {'max rel err':>11}  {'tolerance':>9}  result",
     ]
-    lines += [
-        f"{r.quantity:<{width}}  {r.max_abs:>11.2e}  {r.max_rel:>11.2e}  {r.tol:>9.0e}  {'PASS' if r.passed else 'FAIL'}"
-        for r in rows
-    ]
+    for r in rows:
+        result = "PASS" if r.passed else "FAIL"
+        lines.append(f"{r.quantity:<{width}}  {r.max_abs:>11.2e}  {r.max_rel:>11.2e}  {r.tol:>9.0e}  {result}")
     failed = sum(not r.passed for r in rows)
     lines.append("all checks passed" if failed == 0 else f"{failed} checks FAILED")
     return "\n".join(lines)

@@ -16,14 +16,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
 
-from .io_utils import atomic_path  # noqa: E402
-from .solvers import SolveResult  # noqa: E402
+from .io_utils import atomic_path
+from .solvers import SolveResult
 
-__all__ = ["plot_result", "plot_convergence", "plot_motion"]
+__all__ = ["plot_convergence", "plot_motion", "plot_result"]
 
 _UNITS = {True: ("rad", "rad/s", "N·m"), False: ("m", "m/s", "N")}
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import derivatives_up_to_second, rnea, value_and_first
+from .dynamics import DynamicsEvaluation, rnea
 from .exceptions import MotionoptError
 from .robot import Robot
 from .spline import SplineBasis
@@ -205,11 +205,14 @@ class MotionProblem:
             self._cache_key, self._cache = key, {"states": self._states(x)}
         return self._cache
 
-    def _tau(self, x: np.ndarray) -> np.ndarray:
+    def _dynamics(self, x: np.ndarray) -> DynamicsEvaluation:
         c = self._lookup(x)
-        if "tau" not in c:
-            c["tau"] = rnea(self.robot, *c["states"])
-        return c["tau"]
+        if "dynamics" not in c:
+            c["dynamics"] = DynamicsEvaluation(self.robot, *c["states"])
+        return c["dynamics"]
+
+    def _tau(self, x: np.ndarray) -> np.ndarray:
+        return self._dynamics(x).tau
 
     def _lam(self, tau: np.ndarray) -> np.ndarray:
         """λ_k = w_k W τ_k ``(N, nv)``: the weights of eq. (13) and of eq. (14)'s second term."""
@@ -221,16 +224,11 @@ class MotionProblem:
         tau = self._tau(x)
         return float(0.5 * np.einsum("k,ki,ki->", self.basis.node_weights, tau * self.weights, tau))
 
-    def _first(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        c = self._lookup(x)
-        if "dtau" not in c:
-            c["tau"], c["dtau"] = value_and_first(self.robot, *c["states"])
-        return c["tau"], c["dtau"]
-
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """∂J/∂x ``(size,)``, eq. (13): ∫ τᵀ W ∂τ/∂P dt through B, Ḃ, B̈."""
         self.ngev += 1
-        tau, dtau = self._first(x)
+        dyn = self._dynamics(x)
+        tau, dtau = dyn.tau, dyn.dtau
         n = self.nv
         G = np.einsum("ki,kij->kj", self._lam(tau), dtau)  # (N, 3n): τᵀW ∂τ/∂(q, v, a)
         b = self.basis
@@ -248,22 +246,19 @@ class MotionProblem:
         semidefinite) is used.
         """
         self.nhev += 1
-        c = self._lookup(x)
+        dyn = self._dynamics(x)
         n, d = self.nv, self.degree
         b = self.basis
         spans, Q = b.spans, b.quadrature
         beta = b.local  # (3, N, d+1): B, Ḃ, B̈ on the active control points
-        if self.hessian_kind == "exact":
-            if "second" not in c:
-                c["tau"], c["dtau"], c["second"] = derivatives_up_to_second(self.robot, *c["states"], self._lam)
-        tau, dtau = self._first(x)
+        dtau = dyn.dtau
         # ∂τ/∂P on the active points: T[k, i, c, j] = Σ_x ∂τ_i/∂x_j β_x[k, c]
         dx = dtau.reshape(-1, n, 3, n)
         T = np.einsum("kixj,xkc->kicj", dx, beta).reshape(spans, Q * n, (d + 1) * n)
         TW = T * (b.node_weights.reshape(spans, Q, 1) * self.weights).reshape(spans, Q * n, 1)
         H_span = np.swapaxes(TW, 1, 2) @ T  # first term of eq. (14), (spans, (d+1)n, (d+1)n)
         if self.hessian_kind == "exact":
-            s = c["second"]
+            s = dyn.contraction(self._lam(dyn.tau))
             z = np.zeros_like(s.qq)
             # Σ_i λ_i ∂²τ_i/∂x∂y for x, y ∈ (q, v, a); blocks [x][y][k, j, l]
             blocks = np.array(

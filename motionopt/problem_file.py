@@ -37,24 +37,24 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["load_problem", "problem_from_dict", "read_problem_file", "FIELDS", "SOLVER_FIELDS"]
+__all__ = ["FIELDS", "SOLVER_FIELDS", "load_problem", "problem_from_dict", "read_problem_file"]
 
 # field → (accepted types, description); the first four are required
 FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "robot": ((str,), "a URDF path or an example-robot-data name"),
-    "q0": ((list, str), "a list of nv numbers [rad or m], or \"neutral\""),
-    "qf": ((list, str), "a list of nv numbers [rad or m], or \"neutral\""),
+    "q0": ((list, str), 'a list of nv numbers [rad or m], or "neutral"'),
+    "qf": ((list, str), 'a list of nv numbers [rad or m], or "neutral"'),
     "tf": ((int, float), "a duration in seconds"),
     "control_points": ((int,), "an integer"),
     "degree": ((int,), "an integer"),
-    "boundary": ((str,), "\"rest\" or \"position\""),
+    "boundary": ((str,), '"rest" or "position"'),
     "quadrature": ((int,), "an integer"),
     "weights": ((list, int, float), "a list of nv non-negative numbers"),
-    "initial": ((str, list), "\"linear\" or a list of control points"),
+    "initial": ((str, list), '"linear" or a list of control points'),
     "lock": ((dict,), "a table joint name = value"),
     "fixed_base": ((bool,), "true or false"),
     "allow_outside_limits": ((bool,), "true or false"),
-    "hessian": ((str,), "\"exact\" or \"gauss-newton\""),
+    "hessian": ((str,), '"exact" or "gauss-newton"'),
     "solver": ((dict,), "a table of solver options"),
 }
 REQUIRED = ("robot", "q0", "qf", "tf")
@@ -62,7 +62,7 @@ SOLVER_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "method": ((str,), "newton, bfgs, steepest or hybrid"),
     "tol": ((int, float), "a positive number"),
     "max_iter": ((int,), "an integer"),
-    "line_search": ((str,), "\"exact\" or \"wolfe\""),
+    "line_search": ((str,), '"exact" or "wolfe"'),
 }
 
 
@@ -110,7 +110,7 @@ def read_problem_file(path: str | os.PathLike) -> dict[str, Any]:
 def _configuration(name: str, value, robot) -> np.ndarray:
     if isinstance(value, str):
         if value != "neutral":
-            raise MotionoptError(f"{name} must be a list of {robot.nv} numbers or \"neutral\", got {value!r}")
+            raise MotionoptError(f'{name} must be a list of {robot.nv} numbers or "neutral", got {value!r}')
         return robot.neutral()
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         raise MotionoptError(f"{name} must be a list of {robot.nv} numbers, got {value!r}")
@@ -128,7 +128,7 @@ def problem_from_dict(spec: dict[str, Any], robot=None) -> MotionProblem:
         try:
             initial = np.array(initial, dtype=float)
         except (TypeError, ValueError):
-            raise MotionoptError("initial must be \"linear\" or a list of equal-length lists of numbers") from None
+            raise MotionoptError('initial must be "linear" or a list of equal-length lists of numbers') from None
     return MotionProblem(
         robot,
         _configuration("q0", spec["q0"], robot),

@@ -24,7 +24,7 @@ from .io_utils import atomic_write_bytes, atomic_write_text
 from .problem_file import problem_from_dict
 from .solvers import SolveResult
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "save_result", "load_result", "trajectory_path"]
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "load_result", "save_result", "trajectory_path"]
 
 SCHEMA = "motionopt-result"
 SCHEMA_VERSION = 1
@@ -69,7 +69,7 @@ def save_result(result: SolveResult, path: str | os.PathLike) -> tuple[Path, Pat
     path = Path(path)
     doc = json.dumps(result_to_dict(result), indent=1, allow_nan=True)
     p = result.problem
-    traj = p.sample(result.x, max(101, int(round(p.tf * 100)) + 1))
+    traj = p.sample(result.x, max(101, round(p.tf * 100) + 1))
     buf = io.BytesIO()
     np.savez(buf, t=traj.t, q=traj.q, v=traj.v, a=traj.a, tau=traj.tau, joint_names=np.array(p.robot.joint_names))
     npz = trajectory_path(path)
@@ -93,7 +93,7 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise MotionoptError(f"result file {path} is corrupt (not JSON: {exc})") from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        raise MotionoptError(f"{path} is not a motionopt result file (no \"schema\": \"{SCHEMA}\")")
+        raise MotionoptError(f'{path} is not a motionopt result file (no "schema": "{SCHEMA}")')
     if doc.get("schema_version") != SCHEMA_VERSION:
         raise MotionoptError(
             f"result file {path} has schema version {doc.get('schema_version')!r}; this motionopt reads version "

@@ -20,10 +20,15 @@ import pinocchio as pin
 
 from .exceptions import MotionoptError, did_you_mean
 
-__all__ = ["Robot", "load_robot", "example_robot_names"]
+__all__ = ["Robot", "example_robot_names", "load_robot"]
 
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
-_CONTINUOUS = {"JointModelRUBX": 0, "JointModelRUBY": 1, "JointModelRUBZ": 2, "JointModelRevoluteUnboundedUnaligned": None}
+_CONTINUOUS = {
+    "JointModelRUBX": 0,
+    "JointModelRUBY": 1,
+    "JointModelRUBZ": 2,
+    "JointModelRevoluteUnboundedUnaligned": None,
+}
 _PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2, "JointModelPrismaticUnaligned": None}
 _ADVICE = {
     "JointModelFreeFlyer": "a floating base: load it with a fixed base (load_robot(..., fixed_base=True), "
@@ -298,7 +303,9 @@ def _visual_without_missing_meshes(model: pin.Model, path: Path) -> pin.Geometry
             if mesh is not None and not _mesh_exists(mesh.get("filename", ""), path, dirs):
                 link.remove(visual)
     try:
-        return pin.buildGeomFromUrdfString(model, ET.tostring(root, encoding="unicode"), pin.GeometryType.VISUAL, package_dirs=dirs)
+        return pin.buildGeomFromUrdfString(
+            model, ET.tostring(root, encoding="unicode"), pin.GeometryType.VISUAL, package_dirs=dirs
+        )
     except Exception:
         return None
 
@@ -353,7 +360,9 @@ def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, 
         kind = joint.shortname()
         jname = model.names[jid]
         if kind not in _REVOLUTE and kind not in _CONTINUOUS and kind not in _PRISMATIC:
-            what = _ADVICE.get(kind, f"a {kind} joint, which motionopt does not support: lock it (lock={{{jname!r}: value}})")
+            what = _ADVICE.get(
+                kind, f"a {kind} joint, which motionopt does not support: lock it (lock={{{jname!r}: value}})"
+            )
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is {what}")
         if joint.idx_v != jid - 1:
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is not a plain 1-dof joint (mimic?); lock it")

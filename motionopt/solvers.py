@@ -18,7 +18,7 @@ from .exceptions import MotionoptError
 from .linesearch import LINE_SEARCHES, search
 from .problem import MotionProblem
 
-__all__ = ["METHODS", "SolveResult", "solve", "modified_cholesky"]
+__all__ = ["METHODS", "SolveResult", "modified_cholesky", "solve"]
 
 METHODS = ("newton", "bfgs", "steepest", "hybrid")
 

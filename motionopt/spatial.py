@@ -17,7 +17,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cross3", "motion_cross", "force_cross", "act_inv", "act_force", "joint_transform", "skew"]
+__all__ = [
+    "act_force",
+    "act_inv",
+    "act_inv_matrix",
+    "cross3",
+    "force_cross",
+    "force_cross_matrix",
+    "joint_transform",
+    "motion_cross",
+    "motion_cross_matrix",
+    "skew",
+    "wrench_cross_matrix",
+]
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -29,15 +41,11 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def skew(w: np.ndarray) -> np.ndarray:
     """``(..., 3)`` → ``(..., 3, 3)`` matrix [w] with [w] x = w × x."""
-    z = np.zeros_like(w[..., 0])
-    return np.stack(
-        (
-            np.stack((z, -w[..., 2], w[..., 1]), -1),
-            np.stack((w[..., 2], z, -w[..., 0]), -1),
-            np.stack((-w[..., 1], w[..., 0], z), -1),
-        ),
-        -2,
-    )
+    out = np.zeros(w.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
 
 
 def motion_cross(v: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -99,3 +107,39 @@ def joint_transform(
         return placement_R @ Rj, np.broadcast_to(placement_p, (n, 3)).copy()
     R = np.broadcast_to(placement_R, (n, 3, 3)).copy()
     return R, placement_p + q[:, None] * (placement_R @ axis)
+
+
+# ---- the same operators as 6×6 matrices, applied to row stacks as ``x @ M.T`` ---------------
+def motion_cross_matrix(v: np.ndarray) -> np.ndarray:
+    """ad_v ``(..., 6, 6)``: ad_v m = v × m (eq. 8, in (linear, angular) order)."""
+    out = np.zeros(v.shape[:-1] + (6, 6))
+    W = skew(v[..., 3:])
+    out[..., :3, :3] = W
+    out[..., 3:, 3:] = W
+    out[..., :3, 3:] = skew(v[..., :3])
+    return out
+
+
+def force_cross_matrix(v: np.ndarray) -> np.ndarray:
+    """−ad_vᵀ ``(..., 6, 6)``: v ×* f (eq. 10)."""
+    return -np.swapaxes(motion_cross_matrix(v), -1, -2)
+
+
+def wrench_cross_matrix(f: np.ndarray) -> np.ndarray:
+    """``(..., 6, 6)`` matrix C_f with v ×* f = C_f v: the dual cross product as linear in the twist."""
+    out = np.zeros(f.shape[:-1] + (6, 6))
+    Fl = skew(f[..., :3])
+    out[..., :3, 3:] = -Fl
+    out[..., 3:, :3] = -Fl
+    out[..., 3:, 3:] = -skew(f[..., 3:])
+    return out
+
+
+def act_inv_matrix(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Ad_{g⁻¹} ``(N, 6, 6)`` for g = (R, p) (eq. 7); its transpose acts on wrenches (eq. 9)."""
+    out = np.zeros(R.shape[:-2] + (6, 6))
+    Rt = np.swapaxes(R, -1, -2)
+    out[..., :3, :3] = Rt
+    out[..., 3:, 3:] = Rt
+    out[..., :3, 3:] = -Rt @ skew(p)
+    return out

@@ -11,7 +11,7 @@ from .problem import MotionProblem
 from .problem_file import problem_from_dict
 from .solvers import METHODS, SolveResult, solve
 
-__all__ = ["compare", "format_table", "describe_minimum"]
+__all__ = ["compare", "describe_minimum", "format_table"]
 
 
 def compare(
@@ -77,5 +77,9 @@ def format_table(results: dict[str, SolveResult]) -> str:
         )
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head)]
     fmt = "| " + " | ".join(f"{{:{'<' if i in (0, 8) else '>'}{w}}}" for i, w in enumerate(widths)) + " |"
-    sep = "|" + "|".join(("-" * (w + 1) + ":") if i not in (0, 8) else ("-" * (w + 2)) for i, w in enumerate(widths)) + "|"
+    sep = (
+        "|"
+        + "|".join(("-" * (w + 1) + ":") if i not in (0, 8) else ("-" * (w + 2)) for i, w in enumerate(widths))
+        + "|"
+    )
     return "\n".join([fmt.format(*head), sep, *(fmt.format(*row) for row in rows)])

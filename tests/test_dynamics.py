@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -46,12 +46,18 @@ NAMES = list(ROBOTS)
 # orders of magnitude of slack while still catching any modelling error.
 TOL_RNEA = 1e-10
 TOL_FIRST = 1e-9
-# Central differences with h = 1e-6 of Pinocchio's analytic first derivatives: the
-# truncation error is ~h²|∂⁴τ|/6 ≈ 1e-12 relative and the rounding error
-# ~eps|∂τ|/h ≈ 1e-10 relative, so 1e-9..1e-8 is expected (observed ≤ 6e-9, also at
-# |v| = 20 rad/s, where |∂τ| and |∂²τ| grow together); 1e-6 is the spec's bound.
-FD_STEP = 1e-6
+# Central differences of Pinocchio's analytic first derivatives.
+# - along q, step h = 1e-6: truncation ~h²|∂⁴τ|/6 ≈ 1e-12 relative, rounding
+#   ~eps|∂τ|/h ≈ 1e-10 relative, so 1e-9..1e-8 is expected (observed ≤ 1e-8, also at
+#   |v| = 20 rad/s, where |∂τ| and |∂²τ| grow together); 1e-6 is the spec's bound.
+# - along v and a, step 1e-2: ∂τ/∂q and ∂τ/∂v are polynomials of degree ≤ 2 in
+#   (v, a), for which the central difference is exact, so only rounding
+#   ~eps|∂τ|/h ≈ 1e-13..1e-11 relative remains (observed ≤ 1.1e-11); bound 1e-9. (With
+#   h = 1e-6 there the rounding would be ~1e-7 at |v| = 20.)
+FD_STEP_Q = 1e-6
+FD_STEP_VA = 1e-2
 TOL_FD = 1e-6
+TOL_FD_EXACT = 1e-9
 # Symmetry of ∂²τ/∂q² and ∂²τ/∂v²: both triangles are computed by the same
 # recursion, so they agree up to rounding (observed ≤ 3e-16 relative).
 TOL_SYMMETRY = 1e-10
@@ -74,7 +80,7 @@ def symmetrized(M: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-@lru_cache(maxsize=None)
+@cache
 def cached_robot(name: str) -> Robot:
     """One load per robot per test session (do not mutate the result: use load_robot for that)."""
     return load_robot(ROBOTS[name])
@@ -150,10 +156,10 @@ class PinRef:
 
     # batched helpers, samples first
     def rnea_batch(self, q, v, a) -> np.ndarray:
-        return np.array([self.rnea(*x) for x in zip(q, v, a)])
+        return np.array([self.rnea(*x) for x in zip(q, v, a, strict=True)])
 
     def first_batch(self, q, v, a) -> list[np.ndarray]:
-        return [np.array(x) for x in zip(*(self.first(*s) for s in zip(q, v, a)))]
+        return [np.array(x) for x in zip(*(self.first(*s) for s in zip(q, v, a, strict=True)), strict=True)]
 
 
 def floating_copy(model: pin.Model) -> pin.Model:
@@ -169,8 +175,9 @@ def floating_copy(model: pin.Model) -> pin.Model:
     return ff
 
 
-def fd_second(ref: PinRef, q, v, a, h: float = FD_STEP) -> dict[str, np.ndarray]:
-    """Central differences of Pinocchio's first derivatives at one sample.
+def fd_second(ref: PinRef, q, v, a, hq: float = FD_STEP_Q, hva: float = FD_STEP_VA) -> dict[str, np.ndarray]:
+    """Central differences of Pinocchio's first derivatives at one sample, steps ``hq``
+    along q and ``hva`` along v and a.
 
     Keys follow motionopt's layout ``[i, j, l] = ∂²τ_i/∂x_j∂y_l``: ``qq``, ``vv``,
     ``qv`` (from ∂(∂τ/∂q)/∂v), ``qv_alt`` (from ∂(∂τ/∂v)/∂q, transposed), ``aq``
@@ -179,19 +186,19 @@ def fd_second(ref: PinRef, q, v, a, h: float = FD_STEP) -> dict[str, np.ndarray]
     n = len(q)
     cols: dict[str, list[np.ndarray]] = {k: [] for k in ("qq", "vv", "qv", "vq", "aq", "qa")}
     for l in range(n):
-        e = h * np.eye(n)[l]
-        dqp, dvp, _ = ref.first(q + e, v, a)
-        dqm, dvm, _ = ref.first(q - e, v, a)
+        e, h = np.eye(n)[l], hq
+        dqp, dvp, _ = ref.first(q + h * e, v, a)
+        dqm, dvm, _ = ref.first(q - h * e, v, a)
         cols["qq"].append((dqp - dqm) / (2 * h))
         cols["vq"].append((dvp - dvm) / (2 * h))  # [i, j(v), l(q)]
-        cols["aq"].append((ref.crba(q + e) - ref.crba(q - e)) / (2 * h))
-        dqp, dvp, _ = ref.first(q, v + e, a)
-        dqm, dvm, _ = ref.first(q, v - e, a)
+        cols["aq"].append((ref.crba(q + h * e) - ref.crba(q - h * e)) / (2 * h))
+        h = hva  # exact differences from here on (see FD_STEP_VA)
+        dqp, dvp, _ = ref.first(q, v + h * e, a)
+        dqm, dvm, _ = ref.first(q, v - h * e, a)
         cols["vv"].append((dvp - dvm) / (2 * h))
         cols["qv"].append((dqp - dqm) / (2 * h))
-        # τ is affine in a, so this difference is exact up to rounding
-        dqp, _, _ = ref.first(q, v, a + e)
-        dqm, _, _ = ref.first(q, v, a - e)
+        dqp, _, _ = ref.first(q, v, a + h * e)
+        dqm, _, _ = ref.first(q, v, a - h * e)
         cols["qa"].append((dqp - dqm) / (2 * h))  # [i, j(q), l(a)]
     out = {k: np.stack(c, axis=-1) for k, c in cols.items()}
     out["qv_alt"] = np.swapaxes(out.pop("vq"), -1, -2)
@@ -200,21 +207,23 @@ def fd_second(ref: PinRef, q, v, a, h: float = FD_STEP) -> dict[str, np.ndarray]
 
 
 def fd_second_batch(ref: PinRef, q, v, a) -> dict[str, np.ndarray]:
-    per = [fd_second(ref, *s) for s in zip(q, v, a)]
+    per = [fd_second(ref, *s) for s in zip(q, v, a, strict=True)]
     return {k: np.array([p[k] for p in per]) for k in per[0]}
 
 
 def assert_matches_pinocchio(robot: Robot, ref: PinRef, q, v, a, second: bool = True) -> dict[str, float]:
     """Compare τ, first and (optionally) second derivatives with ``ref``; returns the errors."""
     err = {"rnea": rel_err(rnea(robot, q, v, a), ref.rnea_batch(q, v, a))}
-    for key, x, y in zip(("dq", "dv", "M"), rnea_derivatives(robot, q, v, a), ref.first_batch(q, v, a)):
+    got, want = rnea_derivatives(robot, q, v, a), ref.first_batch(q, v, a)
+    for key, x, y in zip(("dq", "dv", "M"), got, want, strict=True):
         err[key] = rel_err(x, y)
     if second:
         qq, vv, qv, aq = rnea_second_order_derivatives(robot, q, v, a)
         fd = fd_second_batch(ref, q, v, a)
         for key, x in (("qq", qq), ("vv", vv), ("qv", qv), ("qv_alt", qv), ("aq", aq), ("aq_alt", aq)):
             err[key] = rel_err(x, fd[key])
-    tol = dict.fromkeys(err, TOL_FD) | {"rnea": TOL_RNEA, "dq": TOL_FIRST, "dv": TOL_FIRST, "M": TOL_FIRST}
+    tol = {"rnea": TOL_RNEA, "dq": TOL_FIRST, "dv": TOL_FIRST, "M": TOL_FIRST, "qq": TOL_FD, "qv_alt": TOL_FD}
+    tol |= {"aq": TOL_FD, "vv": TOL_FD_EXACT, "qv": TOL_FD_EXACT, "aq_alt": TOL_FD_EXACT}
     bad = {k: e for k, e in err.items() if not e < tol[k]}
     assert not bad, f"{robot.name}: errors above tolerance {bad} (all: {err})"
     return err
@@ -242,9 +251,9 @@ def test_second_order_matches_finite_differences(case: Case) -> None:
     fd = fd_second_batch(PinRef(case.robot), case.q, case.v, case.a)
     qq, vv, qv, _ = rnea_second_order_derivatives(case.robot, case.q, case.v, case.a)
     assert rel_err(qq, fd["qq"]) < TOL_FD
-    assert rel_err(vv, fd["vv"]) < TOL_FD
+    assert rel_err(vv, fd["vv"]) < TOL_FD_EXACT
     # the mixed block against both orders of differentiation (catches a swapped layout)
-    assert rel_err(qv, fd["qv"]) < TOL_FD
+    assert rel_err(qv, fd["qv"]) < TOL_FD_EXACT
     assert rel_err(qv, fd["qv_alt"]) < TOL_FD
 
 
@@ -252,7 +261,7 @@ def test_dadq_matches_finite_differences_of_crba(case: Case) -> None:
     fd = fd_second_batch(PinRef(case.robot), case.q, case.v, case.a)
     aq = rnea_second_order_derivatives(case.robot, case.q, case.v, case.a)[3]
     assert rel_err(aq, fd["aq"]) < TOL_FD
-    assert rel_err(aq, fd["aq_alt"]) < TOL_FD
+    assert rel_err(aq, fd["aq_alt"]) < TOL_FD_EXACT  # ∂(∂τ/∂q)/∂a, exact difference
 
 
 def test_second_order_symmetry(case: Case) -> None:
@@ -267,7 +276,7 @@ def test_contraction_matches_einsum(case: Case) -> None:
     lam = np.random.default_rng(7).normal(0.0, 10.0, case.q.shape)
     full = rnea_second_order_derivatives(case.robot, case.q, case.v, case.a)
     c = rnea_second_order_contraction(case.robot, case.q, case.v, case.a, lam)
-    for got, h in zip((c.qq, c.vv, c.qv, c.aq), full):
+    for got, h in zip((c.qq, c.vv, c.qv, c.aq), full, strict=True):
         assert rel_err(got, np.einsum("ki,kijl->kjl", lam, h)) < TOL_CONTRACTION
 
 
@@ -290,7 +299,8 @@ def test_periodic_in_joint_angles(case: Case) -> None:
     shift = np.where(r.revolute, 2 * np.pi, 0.0) * np.array([[1], [-1], [2], [3], [-2], [1]])
     q2 = case.q + shift
     assert rel_err(rnea(r, q2, case.v, case.a), rnea(r, case.q, case.v, case.a)) < TOL_IDENTITY
-    for x, y in zip(rnea_derivatives(r, q2, case.v, case.a), rnea_derivatives(r, case.q, case.v, case.a)):
+    shifted, plain = rnea_derivatives(r, q2, case.v, case.a), rnea_derivatives(r, case.q, case.v, case.a)
+    for x, y in zip(shifted, plain, strict=True):
         assert rel_err(x, y) < TOL_IDENTITY
 
 
