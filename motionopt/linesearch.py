@@ -6,7 +6,8 @@
   the strong Wolfe search, which also uses the slope.
 - ``wolfe``: a step satisfying the strong Wolfe conditions
   (:func:`scipy.optimize.line_search`), values and gradients; if it fails, Armijo
-  backtracking from the same initial step.
+  backtracking from the same initial step, and last, near a minimum where J changes
+  only at rounding level, a step that keeps J within rounding and reduces ‖∇J‖.
 
 A trial point whose J is NaN or infinite counts as +∞ (rejected), so an absurd step
 never becomes an iterate.
@@ -94,6 +95,19 @@ def _wolfe(f, grad, x, d, f0, g0, alpha0, c2) -> LineSearchResult:
         fa = f(x + alpha * d)
         if fa <= f0 + 1e-4 * alpha * slope and fa < f0:
             return LineSearchResult(alpha, fa, None, True)
+        alpha *= 0.5
+    # Near a minimum J changes at rounding level: accept a step that leaves J unchanged
+    # within rounding and reduces the gradient norm (an approximate Wolfe condition).
+    noise = 1e-13 * max(1.0, abs(f0))
+    g0_norm = float(np.linalg.norm(g0))
+    alpha = alpha0
+    for _ in range(8):
+        xa = x + alpha * d
+        fa = f(xa)
+        if fa <= f0 + noise:
+            ga = grad(xa)
+            if np.all(np.isfinite(ga)) and np.linalg.norm(ga) < g0_norm:
+                return LineSearchResult(alpha, min(fa, f0), ga, True)
         alpha *= 0.5
     return LineSearchResult(0.0, f0, None, False)
 

@@ -160,6 +160,11 @@ class MotionProblem:
         """Length of x: free control points × nv."""
         return self.free.size * self.nv
 
+    @property
+    def hessian_bandwidth(self) -> int:
+        """Sub-diagonals of the Hessian that can be nonzero: (degree + 1)·nv − 1."""
+        return (self.degree + 1) * self.nv - 1
+
     def control_points(self, x: np.ndarray) -> np.ndarray:
         """x ``(size,)`` → all control points ``(m, nv)``, boundary rows included."""
         x = np.asarray(x, dtype=float)
