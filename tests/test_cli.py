@@ -1,0 +1,151 @@
+"""The ``motionopt`` command, run as a real subprocess from the repository root.
+
+Every run must exit with the documented code (0 ok / converged, 1 not converged) and
+never print a Python traceback. Outputs go to pytest's temporary directories.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motionopt import load_result
+
+ROOT = Path(__file__).resolve().parents[1]
+LIFT = "robots/two_link_lift.toml"
+URDF = "robots/two_link_planar.urdf"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+TIMEOUT = 120  # s; each run takes ~1–5 s, the cap only keeps a hang from stalling the suite
+
+
+def run(*args: str, expect: int | None = 0) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONIOENCODING="utf-8", MPLBACKEND="Agg")
+    proc = subprocess.run(
+        [sys.executable, "-m", "motionopt.cli", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        encoding="utf-8",
+        timeout=TIMEOUT,
+    )
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stdout, proc.stdout
+    if expect is not None:
+        assert proc.returncode == expect, f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+    return proc
+
+
+def _iterations(text: str) -> int:
+    m = re.search(r"(\d+) iterations", text)
+    assert m, text
+    return int(m.group(1))
+
+
+@pytest.fixture(scope="module")
+def optimized(tmp_path_factory):
+    """`optimize LIFT -o r.json --plot r.png --quiet`, shared by the tests that need its result."""
+    d = tmp_path_factory.mktemp("opt")
+    proc = run("optimize", LIFT, "-o", d / "r.json", "--plot", d / "r.png", "--quiet")
+    return d, proc
+
+
+def test_optimize_writes_result_and_plot(optimized):
+    d, proc = optimized
+    out = d / "r.json"
+    png = d / "r.png"
+    assert out.is_file() and out.with_suffix(".npz").is_file()
+    assert png.is_file() and png.stat().st_size > 1000
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    # --quiet: only the summary, no iteration table
+    assert "converged" in proc.stdout
+    assert "iter" not in proc.stdout.splitlines()[0]
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    assert doc["success"] is True
+    res = load_result(out)
+    assert res.success and res.grad_norm < 1e-2
+    assert res.method == "newton"  # the file's [solver] method
+    # the summary's J is the saved J
+    m = re.search(r"J = ([0-9.eE+-]+)", proc.stdout)
+    assert m and float(m.group(1)) == pytest.approx(res.fun, rel=1e-9)
+    with np.load(out.with_suffix(".npz")) as z:
+        assert z["q"].shape == (z["t"].size, 2)
+
+
+def test_optimize_not_converged_exits_1():
+    proc = run(
+        "optimize", "--robot", URDF, "--q0", "1.5707963", "0", "--qf", "0", "0", "--tf", "1", "--max-iter", "2",
+        expect=1,
+    )
+    text = proc.stdout + proc.stderr
+    # it says it stopped at the cap with the gradient still above tol, and does not claim convergence
+    assert re.search(r"stopped at max_iter = 2 with ‖g‖ = \S+ ≥ tol", text), text
+    assert "converged:" not in text
+    assert _iterations(text) == 2
+
+
+def test_optimize_warm_start_from_result(optimized):
+    d, _ = optimized
+    proc = run("optimize", LIFT, "--init", d / "r.json", "--quiet")
+    assert _iterations(proc.stdout) <= 1
+    assert "converged" in proc.stdout
+
+
+def test_compare_writes_table_and_figures(tmp_path):
+    out = tmp_path / "c"
+    proc = run("compare", LIFT, "--out-dir", out, "--steepest-max-iter", "50", "--quiet")
+    rows = {}
+    for line in proc.stdout.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 9 and cells[0] in ("newton", "bfgs", "steepest", "hybrid"):
+            rows[cells[0]] = cells
+    assert set(rows) == {"newton", "bfgs", "steepest", "hybrid"}, proc.stdout
+    assert rows["steepest"][1] == "50" and rows["steepest"][8] == "not converged"
+    for m in ("newton", "bfgs", "hybrid"):
+        assert rows[m][8] == "converged", rows[m]
+    assert rows["bfgs"][7] == "0" and rows["steepest"][7] == "0"
+    assert "696.547" in proc.stdout  # J at the linear initial guess
+    for name in ("figure1_convergence.png", "figure2_motion.png"):
+        f = out / name
+        assert f.is_file() and f.stat().st_size > 1000, name
+        assert f.read_bytes()[:8] == PNG_MAGIC
+    assert (out / "table.md").is_file()
+    for m in ("newton", "bfgs", "steepest", "hybrid"):
+        assert load_result(out / f"{m}.json").method == m
+
+
+def test_check_passes_on_two_link():
+    if not (ROOT / "motionopt" / "check.py").exists():
+        pytest.fail("motionopt/check.py is missing (it is being written concurrently); `motionopt check` cannot run")
+    proc = run("check", URDF)
+    lines = proc.stdout.splitlines()
+    passed = [ln for ln in lines if ln.rstrip().endswith("PASS")]
+    assert len(passed) >= 4, proc.stdout
+    assert not [ln for ln in lines if ln.rstrip().endswith("FAIL")], proc.stdout
+
+
+def test_robots_lists_problems_and_example_robots():
+    proc = run("robots")
+    assert "two_link_lift.toml" in proc.stdout
+    assert "talos_arm_reach.toml" in proc.stdout
+    assert re.search(r"\bur5\b", proc.stdout)
+
+
+@pytest.mark.parametrize("sub", [None, "optimize", "compare", "check", "replay", "robots"])
+def test_help_on_every_subcommand(sub):
+    args = ["--help"] if sub is None else [sub, "--help"]
+    proc = run(*args)
+    assert proc.stdout.startswith("usage: motionopt" + ("" if sub is None else f" {sub}"))
+
+
+def test_bad_input_exits_2_with_one_line():
+    proc = run("optimize", "robots/does_not_exist.toml", expect=2)
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("motionopt: error:") and "not found" in err[0]
