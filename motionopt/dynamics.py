@@ -77,6 +77,7 @@ class _Forward:
     R: list[np.ndarray]  # (N, 3, 3) rotation of f_{λ,k} = M_k exp(S_k q_k)
     p: list[np.ndarray]  # (N, 3)
     X: list[np.ndarray]  # (N, 6, 6) Ad_{f⁻¹}, parent frame → frame k
+    XT: list[np.ndarray]  # (N, 6, 6) its transpose, contiguous (right factor for twists)
     V: list[np.ndarray]  # (N, 6) body twist
     A: list[np.ndarray]  # (N, 6) body spatial acceleration
     XV: list[np.ndarray]  # (N, 6) Ad_{f⁻¹} V_λ
@@ -122,7 +123,7 @@ def _forward(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple
     N, n = q.shape
     C = _constants(robot)
     a0 = np.broadcast_to(-robot.gravity.vector, (N, 6))
-    fw = _Forward([], [], [], [], [], [], [], [], [], [], [])
+    fw = _Forward([], [], [], [], [], [], [], [], [], [], [], [])
     b = []
     for k in range(n):
         c = C[k]
@@ -130,7 +131,7 @@ def _forward(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple
             robot.placement_rotation[k], robot.placement_translation[k], robot.axis[k], robot.revolute[k], q[:, k]
         )
         X = act_inv_matrix(R, p)
-        XT = np.swapaxes(X, 1, 2)
+        XT = np.ascontiguousarray(np.swapaxes(X, 1, 2))
         lam = robot.parents[k]
         XV = np.zeros((N, 6)) if lam < 0 else _apply(fw.V[lam], XT)
         XA = _apply(np.ascontiguousarray(a0), XT) if lam < 0 else _apply(fw.A[lam], XT)
@@ -138,7 +139,7 @@ def _forward(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple
         A = XA + c.S * a[:, k, None] + (V @ c.xS) * v[:, k, None]  # V̇_k = S q̈ + Ad V̇_{k−1} + ad_V S q̇
         IV = V @ c.IT
         b.append(A @ c.IT + force_cross(V, IV))  # J V̇ − ad*_V J V
-        for lst, x in zip((fw.R, fw.p, fw.X, fw.V, fw.A, fw.XV, fw.XA, fw.IV), (R, p, X, V, A, XV, XA, IV)):
+        for lst, x in zip((fw.R, fw.p, fw.X, fw.XT, fw.V, fw.A, fw.XV, fw.XA, fw.IV), (R, p, X, XT, V, A, XV, XA, IV)):
             lst.append(x)
     # Backward recursion: F_k = Σ_children Ad*_{f⁻¹} F_c + J V̇ − ad*_V J V, τ_k = S_kᵀ F_k.
     F = [None] * n
@@ -170,61 +171,80 @@ def rnea(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarra
 
 @dataclass
 class _First:
-    dV: list[np.ndarray]  # (N, 2n, 6) ∂V_k/∂p over p = (q, v); ∂V/∂a = 0
-    dA: list[np.ndarray]  # (N, 3n, 6) ∂V̇_k/∂p
-    XdV: list[np.ndarray]  # (N, 2n, 6) Ad_{f⁻¹} ∂V_λ/∂p
-    XdA: list[np.ndarray]  # (N, 3n, 6) Ad_{f⁻¹} ∂V̇_λ/∂p
-    dF: list[np.ndarray]  # (N, 3n, 6) ∂F_k/∂p
-    db: list[np.ndarray]  # (N, 3n, 6) ∂b_k/∂p
-    dtau: np.ndarray  # (N, n, 3n)
+    """First-order results. Directions are blocks (type, joint): type 0, 1, 2 = q, v, a.
+
+    Forward quantities of joint k depend only on the joints 0…k (a parent has a lower
+    index than its children), so they are stored for that prefix: ``K = k + 1``.
+    """
+
+    dV: list[np.ndarray]  # (N, 2, K, 6) ∂V_k/∂(q, v); ∂V/∂a = 0
+    dA: list[np.ndarray]  # (N, 3, K, 6) ∂V̇_k/∂(q, v, a)
+    XdV: list[np.ndarray]  # (N, 2, K, 6) Ad_{f⁻¹} ∂V_λ
+    XdA: list[np.ndarray]  # (N, 3, K, 6) Ad_{f⁻¹} ∂V̇_λ
+    db: list[np.ndarray]  # (N, 3, K, 6) ∂b_k, b_k = J V̇ − ad*_V J V
+    dF: list[np.ndarray]  # (N, 3, n, 6) ∂F_k (all joints: the subtree's directions too)
+    dtau: np.ndarray  # (N, n, 3n), columns (q block, v block, a block)
+
+
+def _from_parent(x: np.ndarray | None, XT: np.ndarray, shape: tuple[int, ...], axes: tuple[int, ...]) -> np.ndarray:
+    """Ad_{f⁻¹} applied to a parent's prefix array, embedded in the child's larger prefix.
+
+    ``axes`` are the joint axes of ``shape`` whose prefix grows from parent to child.
+    """
+    out = np.zeros(shape)
+    if x is not None:
+        idx = [slice(None)] * len(shape)
+        for ax in axes:
+            idx[ax] = slice(0, x.shape[ax])
+        out[tuple(idx)] = _apply(x, XT)
+    return out
 
 
 def _first(robot: Robot, fw: _Forward, v: np.ndarray) -> _First:
-    """The paper's differentiated recursion, directions p = (q, v, a), D = 3n."""
+    """The paper's differentiated recursion, directions p = (q, v, a)."""
     N, n = v.shape
-    D, Dv = 3 * n, 2 * n
     C = _constants(robot)
-    out = _First([], [], [], [], [None] * n, [], np.zeros((N, n, D)))
+    out = _First([], [], [], [], [], [None] * n, np.zeros((N, n, 3 * n)))
     for k in range(n):
-        c = C[k]
-        lam = robot.parents[k]
-        XT = np.swapaxes(fw.X[k], 1, 2)
-        if lam < 0:
-            XdV, XdA = np.zeros((N, Dv, 6)), np.zeros((N, D, 6))
-        else:
-            XdV, XdA = out.dV[lam] @ XT, out.dA[lam] @ XT
+        c, K, lam = C[k], k + 1, robot.parents[k]
+        XT = fw.XT[k]
+        XdV = _from_parent(out.dV[lam] if lam >= 0 else None, XT, (N, 2, K, 6), (2,))
+        XdA = _from_parent(out.dA[lam] if lam >= 0 else None, XT, (N, 3, K, 6), (2,))
         VxS = fw.V[k] @ c.xS
         # ∂(−ad*_V J V) = −ad*_{δV} J V − ad*_V J δV = δV @ Bv
         Bv = np.swapaxes(wrench_cross_matrix(fw.IV[k]) + force_cross_matrix(fw.V[k]) @ robot.inertia_matrix[k], 1, 2)
-        fw.Bv.append(Bv)
+        fw.Bv.append(np.ascontiguousarray(Bv))
         # ∂V_k = ∂q_k ad_{−S} Ad V_{k−1} + Ad ∂V_{k−1} + S ∂q̇_k   (ad_{−S} Ad V_{k−1} = V_k × S)
         dV = XdV.copy()
-        dV[:, k] += VxS
-        dV[:, n + k] += c.S
+        dV[:, 0, k] += VxS
+        dV[:, 1, k] += c.S
         # ∂V̇_k = S ∂q̈ + ∂q_k ad_{−S} Ad V̇_{k−1} + Ad ∂V̇_{k−1} + ad_{∂V} S q̇ + ad_V S ∂q̇
         dA = XdA.copy()
-        dA[:, :Dv] += (dV @ c.xS) * v[:, k, None, None]
-        dA[:, k] += fw.XA[k] @ c.xS
-        dA[:, n + k] += VxS
-        dA[:, 2 * n + k] += c.S
+        dA[:, :2] += _apply(dV, v[:, k, None, None] * c.xS)
+        dA[:, 0, k] += fw.XA[k] @ c.xS
+        dA[:, 1, k] += VxS
+        dA[:, 2, k] += c.S
         # ∂(J V̇ − ad*_V J V) = J ∂V̇ − ad*_{∂V} J V − ad*_V J ∂V
-        b = dA @ c.IT
-        b[:, :Dv] += dV @ Bv
-        for lst, x in zip((out.dV, out.dA, out.XdV, out.XdA, out.db), (dV, dA, XdV, XdA, b)):
+        db = dA @ c.IT
+        db[:, :2] += _apply(dV, fw.Bv[k])
+        for lst, x in zip((out.dV, out.dA, out.XdV, out.XdA, out.db), (dV, dA, XdV, XdA, db)):
             lst.append(x)
     # ∂F_k = Σ_c Ad*_{f_c⁻¹} (∂F_c + ∂q_c ad*_{−S_c} F_c) + ∂(J V̇ − ad*_V J V),  ∂τ_k = S_kᵀ ∂F_k
-    acc = [None] * n
-    db = out.db
+    acc: list[np.ndarray | None] = [None] * n
     for k in range(n - 1, -1, -1):
-        dF = db[k] if acc[k] is None else db[k] + acc[k]
+        dF = np.zeros((N, 3, n, 6)) if acc[k] is None else acc[k]
+        dF[:, :, : k + 1] += out.db[k]
         out.dF[k] = dF
-        out.dtau[:, k] = dF @ C[k].S
+        out.dtau[:, k] = (dF @ C[k].S).reshape(N, 3 * n)
         lam = robot.parents[k]
         if lam >= 0:
             Y = dF.copy()
-            Y[:, k] += fw.F[k] @ C[k].Sx
-            Y = Y @ fw.X[k]
-            acc[lam] = Y if acc[lam] is None else acc[lam] + Y
+            Y[:, 0, k] += fw.F[k] @ C[k].Sx
+            Y = _apply(Y, fw.X[k])
+            if acc[lam] is None:
+                acc[lam] = Y
+            else:
+                acc[lam] += Y
     idx = np.arange(n)
     out.dtau[:, idx, 2 * n + idx] += robot.armature
     return out
@@ -247,6 +267,35 @@ def rnea_derivatives(
     return tuple(x[0] for x in out) if single else out
 
 
+def _pair_forward(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray, k: int, d2V: list, d2A: list):
+    """∂²V_k ``(N, 2, K, 2, K, 6)`` over (q, v)² and ∂²V̇_k ``(N, 3, K, 2, K, 6)`` over (q, v, a) × (q, v).
+
+    The paper's second-order forward recursion with ∂²q = ∂²q̇ = ∂²q̈ = 0 (the directions
+    are the joint variables themselves); ∂q_k/∂p_i is the indicator of direction q_k.
+    """
+    N = v.shape[0]
+    c, K, lam = _constants(robot)[k], k + 1, robot.parents[k]
+    XT = fw.XT[k]
+    XdV, XdA, dV = fd.XdV[k], fd.XdA[k], fd.dV[k]
+    # ∂²V_k = ∂q_i∂q_j (ad_{−S})² Ad V_{k−1} + ∂q_i ad_{−S} Ad ∂_j V_{k−1} + ∂q_j ad_{−S} Ad ∂_i V_{k−1}
+    #         + Ad ∂²V_{k−1}
+    W = _from_parent(d2V[lam] if lam >= 0 else None, XT, (N, 2, K, 2, K, 6), (2, 4))
+    t = XdV @ c.xS
+    W[:, 0, k] += t
+    W[:, :, :, 0, k] += t
+    W[:, 0, k, 0, k] += fw.XV[k] @ c.xS @ c.xS
+    # ∂²V̇_k: the same three terms on V̇, plus ad_{∂²V} S q̇ + ad_{∂_i V} S ∂_j q̇ + ad_{∂_j V} S ∂_i q̇
+    Z = _from_parent(d2A[lam] if lam >= 0 else None, XT, (N, 3, K, 2, K, 6), (2, 4))
+    Z[:, 0, k] += XdA[:, :2] @ c.xS
+    Z[:, :, :, 0, k] += XdA @ c.xS
+    Z[:, 0, k, 0, k] += fw.XA[k] @ c.xS @ c.xS
+    Z[:, :2] += _apply(W, v[:, k, None, None] * c.xS)
+    t = dV @ c.xS
+    Z[:, :2, :, 1, k] += t
+    Z[:, 1, k] += t
+    return W, Z
+
+
 def _second(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray) -> np.ndarray:
     """The paper's second-order recursion over direction pairs (i ∈ (q, v, a), j ∈ (q, v)),
     returning ∂²τ ``(N, n, 3n, 2n)``.
@@ -255,57 +304,44 @@ def _second(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray) -> np.ndarray
     directions are (q, v) only; ∂²V_k involves (q, v) × (q, v) only.
     """
     N, n = v.shape
-    L, Rr = 3 * n, 2 * n
     C = _constants(robot)
     d2V, d2A, d2b = [], [], []
     for k in range(n):
-        c = C[k]
-        lam = robot.parents[k]
-        XT = np.swapaxes(fw.X[k], 1, 2)
-        XdV, XdA, dV = fd.XdV[k], fd.XdA[k], fd.dV[k]
-        qd = v[:, k, None, None, None]
-        # ∂²V_k = ∂q_i∂q_j (ad_{−S})² Ad V_{k−1} + ∂q_i ad_{−S} Ad ∂_j V_{k−1} + ∂q_j ad_{−S} Ad ∂_i V_{k−1}
-        #         + Ad ∂²V_{k−1}                                             (∂²q = ∂²q̇ = 0)
-        W = np.zeros((N, Rr, Rr, 6)) if lam < 0 else _apply(d2V[lam], XT)
-        t = XdV @ c.xS
-        W[:, k, :] += t
-        W[:, :, k] += t
-        W[:, k, k] += fw.XV[k] @ c.xS @ c.xS
-        # ∂²V̇_k: the same three terms on V̇, plus ad_{∂²V} S q̇ + ad_{∂_i V} S ∂_j q̇ + ad_{∂_j V} S ∂_i q̇
-        Z = np.zeros((N, L, Rr, 6)) if lam < 0 else _apply(d2A[lam], XT)
-        Z[:, k, :] += XdA[:, :Rr] @ c.xS
-        Z[:, :, k] += XdA @ c.xS
-        Z[:, k, k] += fw.XA[k] @ c.xS @ c.xS
-        Z[:, :Rr] += (W @ c.xS) * qd
-        t = dV @ c.xS
-        Z[:, :Rr, n + k] += t
-        Z[:, n + k, :] += t
+        c, K = C[k], k + 1
+        W, Z = _pair_forward(robot, fw, fd, v, k, d2V, d2A)
         d2V.append(W)
         d2A.append(Z)
         # ∂²(J V̇ − ad*_V J V) = J ∂²V̇ − ad*_{∂²V} J V − ad*_V J ∂²V − ad*_{∂_i V} J ∂_j V − ad*_{∂_j V} J ∂_i V
-        IdV = dV @ c.IT  # (N, 2n, 6)
-        cross = force_cross_matrix(dV) @ IdV[:, None].swapaxes(-1, -2)  # (N, i, 6, j): ∂_i V ×* J ∂_j V
-        cross = cross.swapaxes(-1, -2)
+        dV = fd.dV[k].reshape(N, 2 * K, 6)
+        IdV = dV @ c.IT
+        cross = (force_cross_matrix(dV) @ IdV[:, None].swapaxes(-1, -2)).swapaxes(-1, -2)  # [i, j] = ∂_iV ×* J∂_jV
+        cross = cross.reshape(N, 2, K, 2, K, 6)
         t = Z @ c.IT
-        t[:, :Rr] += _apply(W, fw.Bv[k]) + cross + cross.swapaxes(1, 2)
+        t[:, :2] += _apply(W, fw.Bv[k])
+        t[:, :2] += cross
+        t[:, :2] += cross.transpose(0, 3, 4, 1, 2, 5)
         d2b.append(t)
-    out = np.zeros((N, n, L, Rr))
-    acc = [None] * n
+    out = np.zeros((N, n, 3, n, 2, n))
+    acc: list[np.ndarray | None] = [None] * n
     for k in range(n - 1, -1, -1):
-        c = C[k]
-        d2F = d2b[k] if acc[k] is None else d2b[k] + acc[k]
+        c, K = C[k], k + 1
+        d2F = np.zeros((N, 3, n, 2, n, 6)) if acc[k] is None else acc[k]
+        d2F[:, :, :K, :, :K] += d2b[k]
         out[:, k] = d2F @ c.S
         lam = robot.parents[k]
         if lam >= 0:
             # Ad*_{f⁻¹}[∂²F + ∂q_i ad*_{−S} ∂_j F + ∂q_j ad*_{−S} ∂_i F + ∂q_i ∂q_j (ad*_{−S})² F]
             dF = fd.dF[k]
             Y = d2F
-            Y[:, k, :] += dF[:, :Rr] @ c.Sx
-            Y[:, :, k] += dF @ c.Sx
-            Y[:, k, k] += fw.F[k] @ c.Sx @ c.Sx
+            Y[:, 0, k] += dF[:, :2] @ c.Sx
+            Y[:, :, :, 0, k] += dF @ c.Sx
+            Y[:, 0, k, 0, k] += fw.F[k] @ c.Sx @ c.Sx
             Y = _apply(Y, fw.X[k])
-            acc[lam] = Y if acc[lam] is None else acc[lam] + Y
-    return out
+            if acc[lam] is None:
+                acc[lam] = Y
+            else:
+                acc[lam] += Y
+    return out.reshape(N, n, 3 * n, 2 * n)
 
 
 def _second_contracted(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -315,68 +351,49 @@ def _second_contracted(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray, la
     ψ_k = Ad_{f_k⁻¹} ψ_λ + S_k λ_k — the velocity recursion with q̇ replaced by λ (λ is a
     constant here). So the Hessian of Σ λ_k τ_k is
     Σ_k ψ_k·∂²b_k + ∂_iψ_k·∂_j b_k + ∂_jψ_k·∂_i b_k + ∂²ψ_k·b_k, where ψ depends on q only
-    and ∂²b_k needs only the forward pair recursions (∂²V, ∂²V̇) of :func:`_second`.
+    and ∂²b_k needs only the forward pair recursions (∂²V, ∂²V̇) of :func:`_pair_forward`.
     """
     N, n = v.shape
-    L, Rr = 3 * n, 2 * n
     C = _constants(robot)
-    out = np.zeros((N, L, Rr))
+    out = np.zeros((N, 3, n, 2, n))
     d2V, d2A, psi, dpsi, d2psi = [], [], [], [], []
     for k in range(n):
-        c = C[k]
-        lam_k = robot.parents[k]
-        X = fw.X[k]
-        XT = np.swapaxes(X, 1, 2)
-        XdV, XdA, dV = fd.XdV[k], fd.XdA[k], fd.dV[k]
-        qd = v[:, k, None, None, None]
-        # forward pair recursions, as in _second
-        W = np.zeros((N, Rr, Rr, 6)) if lam_k < 0 else _apply(d2V[lam_k], XT)
-        t = XdV @ c.xS
-        W[:, k, :] += t
-        W[:, :, k] += t
-        W[:, k, k] += fw.XV[k] @ c.xS @ c.xS
-        Z = np.zeros((N, L, Rr, 6)) if lam_k < 0 else _apply(d2A[lam_k], XT)
-        Z[:, k, :] += XdA[:, :Rr] @ c.xS
-        Z[:, :, k] += XdA @ c.xS
-        Z[:, k, k] += fw.XA[k] @ c.xS @ c.xS
-        Z[:, :Rr] += (W @ c.xS) * qd
-        t = dV @ c.xS
-        Z[:, :Rr, n + k] += t
-        Z[:, n + k, :] += t
+        c, K, lam_k = C[k], k + 1, robot.parents[k]
+        XT = fw.XT[k]
+        W, Z = _pair_forward(robot, fw, fd, v, k, d2V, d2A)
         d2V.append(W)
         d2A.append(Z)
-        # ψ_k and its q-derivatives (n directions), the velocity recursion with rates λ
-        if lam_k < 0:
-            Xpsi, Xdpsi, Xd2psi = np.zeros((N, 6)), np.zeros((N, n, 6)), np.zeros((N, n, n, 6))
-        else:
-            Xpsi, Xdpsi, Xd2psi = _apply(psi[lam_k], XT), _apply(dpsi[lam_k], XT), _apply(d2psi[lam_k], XT)
-        p_k = Xpsi + c.S * lam[:, k, None]
-        dp = Xdpsi.copy()
-        dp[:, k] += Xpsi @ c.xS
-        d2p = Xd2psi
+        # ψ_k and its q-derivatives: the velocity recursion with rates λ, directions q_0…q_k
+        Xpsi = np.zeros((N, 6)) if lam_k < 0 else _apply(psi[lam_k], XT)
+        Xdpsi = _from_parent(dpsi[lam_k] if lam_k >= 0 else None, XT, (N, K, 6), (1,))
+        d2p = _from_parent(d2psi[lam_k] if lam_k >= 0 else None, XT, (N, K, K, 6), (1, 2))
         t = Xdpsi @ c.xS
-        d2p[:, k, :] += t
+        d2p[:, k] += t
         d2p[:, :, k] += t
         d2p[:, k, k] += Xpsi @ c.xS @ c.xS
+        dp = Xdpsi
+        dp[:, k] += Xpsi @ c.xS
+        p_k = Xpsi + c.S * lam[:, k, None]
         psi.append(p_k)
         dpsi.append(dp)
         d2psi.append(d2p)
         # ψ·∂²b = (J ψ)·∂²V̇ + (Bv ψ)·∂²V − (J ∂_j V)·(∂_i V × ψ) − (J ∂_i V)·(∂_j V × ψ)
         Ipsi = p_k @ c.IT
         Bpsi = (fw.Bv[k] @ p_k[:, :, None])[:, :, 0]
-        h = (Z.reshape(N, L * Rr, 6) @ Ipsi[:, :, None]).reshape(N, L, Rr)
-        h[:, :Rr] += (W.reshape(N, Rr * Rr, 6) @ Bpsi[:, :, None]).reshape(N, Rr, Rr)
+        h = (Z.reshape(N, -1, 6) @ Ipsi[:, :, None]).reshape(N, 3, K, 2, K)
+        h[:, :2] += (W.reshape(N, -1, 6) @ Bpsi[:, :, None]).reshape(N, 2, K, 2, K)
+        dV = fd.dV[k].reshape(N, 2 * K, 6)
         u = motion_cross(dV, p_k[:, None])  # ∂_i V × ψ
-        IdV = dV @ c.IT
-        m = u @ IdV.swapaxes(1, 2)  # [i, j] = (∂_i V × ψ)·(J ∂_j V)
-        h[:, :Rr] -= m + m.swapaxes(1, 2)
+        m = (u @ (dV @ c.IT).swapaxes(1, 2)).reshape(N, 2, K, 2, K)  # (∂_i V × ψ)·(J ∂_j V)
+        h[:, :2] -= m
+        h[:, :2] -= m.transpose(0, 3, 4, 1, 2)
         # + ∂_iψ·∂_j b + ∂_jψ·∂_i b (ψ depends on q only) + ∂²ψ·b
         db = fd.db[k]
-        h[:, :n] += dp @ db[:, :Rr].swapaxes(1, 2)  # i over q: ∂_iψ·∂_j b
-        h[:, :, :n] += db @ dp.swapaxes(1, 2)  # j over q: ∂_jψ·∂_i b
-        h[:, :n, :n] += (d2p.reshape(N, n * n, 6) @ fw.b[k][:, :, None]).reshape(N, n, n)
-        out += h
-    return out
+        h[:, 0] += (dp @ db[:, :2].reshape(N, 2 * K, 6).swapaxes(1, 2)).reshape(N, K, 2, K)
+        h[:, :, :, 0] += (db.reshape(N, 3 * K, 6) @ dp.swapaxes(1, 2)).reshape(N, 3, K, K)
+        h[:, 0, :, 0] += (d2p.reshape(N, K * K, 6) @ fw.b[k][:, :, None]).reshape(N, K, K)
+        out[:, :, :K, :, :K] += h
+    return out.reshape(N, 3 * n, 2 * n)
 
 
 def _split_second(h: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

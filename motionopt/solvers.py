@@ -162,8 +162,9 @@ def solve(
             ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then modified Newton).
         tol: stop when ‖∇J‖ < tol.
         max_iter: iteration cap (default 200 for newton/hybrid, 1000 for bfgs, 5000 for steepest).
-        line_search: ``"exact"`` (the paper's argmin α) or ``"wolfe"`` (strong Wolfe);
-            default ``"wolfe"`` for newton, bfgs and hybrid, ``"exact"`` for steepest.
+        line_search: ``"exact"`` (the paper's argmin α) or ``"wolfe"`` (strong Wolfe,
+            the default: on both shipped problems it needs 2–12× fewer J evaluations
+            and less wall time for every method; ``scripts/compare_line_searches.py``).
         x0: start (default ``problem.initial_guess()``).
         callback: called after every iteration with that iteration's history entry.
 
@@ -174,7 +175,7 @@ def solve(
     if method not in METHODS:
         raise MotionoptError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     if line_search is None:
-        line_search = "exact" if method == "steepest" else "wolfe"
+        line_search = "wolfe"
     if line_search not in LINE_SEARCHES:
         raise MotionoptError(f"unknown line search {line_search!r}; choose one of {', '.join(LINE_SEARCHES)}")
     if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
