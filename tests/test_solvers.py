@@ -212,7 +212,7 @@ def test_steepest_with_wolfe_line_search_descends():
 
 def test_default_line_searches():
     assert solve(lift(), "newton", max_iter=1).line_search == "wolfe"
-    assert solve(lift(), "steepest", max_iter=1).line_search == "exact"
+    assert solve(lift(), "steepest", max_iter=1).line_search == "wolfe"
 
 
 # --------------------------------------------------------------------------- book-keeping
