@@ -396,6 +396,32 @@ def _second_contracted(robot: Robot, fw: _Forward, fd: _First, v: np.ndarray, la
     return out.reshape(N, 3 * n, 2 * n)
 
 
+CHUNK = 128  # samples per pass of the pair recursions: keeps their (chunk, 3, K, 2, K, 6) arrays in cache
+
+
+def _rows(obj, rows: slice):
+    """The same dataclass of per-joint lists (or arrays) restricted to samples ``rows``."""
+    fields = {}
+    for name, value in vars(obj).items():
+        if isinstance(value, list):
+            fields[name] = [None if x is None else x[rows] for x in value]
+        else:
+            fields[name] = value[rows]
+    return type(obj)(**fields)
+
+
+def _by_chunks(fn, robot: Robot, fw: _Forward, fd: _First, v: np.ndarray, *extra: np.ndarray) -> np.ndarray:
+    """Run a pair recursion ``fn`` on chunks of at most :data:`CHUNK` samples and stack the results."""
+    N = v.shape[0]
+    if N <= CHUNK:
+        return fn(robot, fw, fd, v, *extra)
+    parts = []
+    for start in range(0, N, CHUNK):
+        rows = slice(start, start + CHUNK)
+        parts.append(fn(robot, _rows(fw, rows), _rows(fd, rows), v[rows], *(x[rows] for x in extra)))
+    return np.concatenate(parts)
+
+
 def _split_second(h: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(…, 3n, 2n) → (∂²/∂q², ∂²/∂v², ∂²/∂q∂v, ∂²/∂a∂q), each (…, n, n)."""
     q, v, a = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
@@ -414,7 +440,7 @@ def rnea_second_order_derivatives(
     """
     (q, v, a), single = _batch(robot, q, v, a)
     fw, _ = _forward(robot, q, v, a)
-    h = _second(robot, fw, _first(robot, fw, v), v)
+    h = _by_chunks(_second, robot, fw, _first(robot, fw, v), v)
     out = _split_second(h, robot.nv)
     return tuple(x[0] for x in out) if single else out
 
@@ -473,5 +499,5 @@ class DynamicsEvaluation:
     def contraction(self, lam: np.ndarray) -> SecondOrderContraction:
         """Σ_i λ_i ∂²τ_i for ``lam (N, nv)``; see :func:`rnea_second_order_contraction`."""
         self.dtau  # noqa: B018 (ensures the first-order pass)
-        h = _second_contracted(self.robot, self._fw, self._fd, self.v, lam)
+        h = _by_chunks(_second_contracted, self.robot, self._fw, self._fd, self.v, lam)
         return SecondOrderContraction(*_split_second(h, self.robot.nv))
