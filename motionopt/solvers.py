@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.linalg
 from scipy.optimize import OptimizeResult
+from threadpoolctl import threadpool_limits
 
 from .exceptions import MotionoptError
 from .linesearch import LINE_SEARCHES, search
@@ -171,6 +172,10 @@ def solve(
     Returns:
         :class:`SolveResult`. Ctrl-C during the run returns the best iterate with
         ``status = 4`` (interrupted) instead of raising.
+
+    BLAS runs single-threaded during the solve (:mod:`threadpoolctl`): the matrices are
+    small, and on a busy 2-core machine threaded OpenBLAS made a 7-dof Newton solve 3×
+    slower (0.56 s against 0.17 s).
     """
     if method not in METHODS:
         raise MotionoptError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -187,6 +192,11 @@ def solve(
     x = problem.initial_guess() if x0 is None else np.asarray(x0, dtype=float).copy()
     if x.shape != (problem.size,):
         raise MotionoptError(f"x0 must have shape ({problem.size},), got {x.shape}")
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _solve(problem, method, tol, max_iter, line_search, x, callback, switch_ratio)
+
+
+def _solve(problem, method, tol, max_iter, line_search, x, callback, switch_ratio) -> SolveResult:
     run = _Run(problem, method, tol, callback)
     with np.errstate(all="ignore"):
         f, g = problem.cost_and_gradient(x)
