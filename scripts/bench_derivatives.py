@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Benchmark motionopt's batched RNEA and its derivatives against per-sample Pinocchio loops.
 
-For each robot and batch size N, times (median of repeated runs, same process, same inputs):
+For each robot and batch size N, times (medians of repeated calls, ours and Pinocchio's interleaved in the
+same process on the same inputs):
 
 - rnea:        ``dynamics.rnea``                          vs a loop of ``pinocchio.rnea``
 - first:       ``dynamics.rnea_derivatives``              vs a loop of ``pinocchio.computeRNEADerivatives``
@@ -19,6 +20,7 @@ Usage: python scripts/bench_derivatives.py [--quick] [--robots ...] [--samples 1
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import shlex
@@ -113,7 +115,7 @@ def check(robot: motionopt.Robot, rng: np.random.Generator) -> None:
         ("rnea", [dynamics.rnea(robot, q, v, a)], [pin_rnea(robot.model, data, qp, v, a)], 1e-10),
         ("first derivatives", dynamics.rnea_derivatives(robot, q, v, a), pin_first(robot.model, data, qp, v, a), 1e-9),
         # finite differences are accurate to ~1e-9 relative here; this catches wrong formulas, not rounding
-        ("second derivatives vs FD", ours_second, fd, 1e-6 * max(1.0, max(np.abs(x).max() for x in fd))),
+        ("second derivatives vs FD", ours_second, fd, 1e-7 * max(1.0, max(np.abs(x).max() for x in fd))),
         (
             "contraction vs full tensor",
             [c.qq, c.vv, c.qv, c.aq],
@@ -121,22 +123,33 @@ def check(robot: motionopt.Robot, rng: np.random.Generator) -> None:
             1e-9,
         ),
     ]
+    report = []
     for what, ours, ref, tol in checks:
         err = max(np.abs(x - y).max() for x, y in zip(ours, ref, strict=True))
         if not err <= tol:
-            sys.exit(f"ABORT: {robot.name}: {what} differ from Pinocchio by {err:.3g} > {tol:.3g}; not timing.")
-    print(f"# check {robot.name}: rnea, first (vs Pinocchio), second (vs FD), contraction OK", flush=True)
+            sys.exit(f"ABORT: {robot.name}: {what} differ by {err:.3g} > {tol:.3g}; not timing a wrong result.")
+        report.append(f"{what} {err:.1e} (tol {tol:.0e})")
+    print(f"# check {robot.name} OK, max abs error: " + ", ".join(report), flush=True)
 
 
-def median_time(fn, min_time: float, min_repeats: int) -> float:
-    """Median wall time [s] of fn() after one warm-up call; repeats until ≥ min_time total and ≥ min_repeats."""
-    fn()
-    times: list[float] = []
-    while len(times) < min_repeats or sum(times) < min_time:
+def median_times(fns, min_time: float, min_repeats: int, block: float = 0.01) -> list[float]:
+    """Median wall time [ms] per call of each fn(). The fns run in interleaved rounds, so that all see the
+    same machine load; in a round each runs back to back for ≥ ~block [s] (calls shorter than that are
+    averaged over the block). Rounds go on until there are ≥ min_repeats and ≥ min_time [s] elapsed."""
+    reps = []
+    for fn in fns:  # warm-up call, also sizes the blocks
         t0 = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        reps.append(max(1, math.ceil(block / (time.perf_counter() - t0))))
+    times: list[list[float]] = [[] for _ in fns]
+    start = time.perf_counter()
+    while len(times[0]) < min_repeats or time.perf_counter() - start < min_time:
+        for fn, n, ts in zip(fns, reps, times, strict=True):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            ts.append((time.perf_counter() - t0) / n)
+    return [1e3 * statistics.median(ts) for ts in times]
 
 
 def bench(robot: motionopt.Robot, N: int, rng: np.random.Generator, min_time: float, min_repeats: int) -> dict:
@@ -144,18 +157,22 @@ def bench(robot: motionopt.Robot, N: int, rng: np.random.Generator, min_time: fl
     q, v, a, lam = random_state(robot, N, rng)
     model, data, qp = robot.model, robot.model.createData(), robot.to_pinocchio(q)
 
-    def t(fn) -> float:
-        return 1e3 * median_time(fn, min_time, min_repeats)
+    def t(*fns) -> list[float]:
+        return median_times(fns, min_time, min_repeats)
 
-    fd = t(lambda: pin_second_fd(robot, data, q, v, a))
+    second, contraction, fd = t(
+        lambda: dynamics.rnea_second_order_derivatives(robot, q, v, a),
+        lambda: dynamics.rnea_second_order_contraction(robot, q, v, a, lam),
+        lambda: pin_second_fd(robot, data, q, v, a),
+    )
     return {
         "robot": robot.name,
         "nv": robot.nv,
         "N": N,
-        "rnea": (t(lambda: dynamics.rnea(robot, q, v, a)), t(lambda: pin_rnea(model, data, qp, v, a))),
-        "first": (t(lambda: dynamics.rnea_derivatives(robot, q, v, a)), t(lambda: pin_first(model, data, qp, v, a))),
-        "second": (t(lambda: dynamics.rnea_second_order_derivatives(robot, q, v, a)), fd),
-        "contraction": (t(lambda: dynamics.rnea_second_order_contraction(robot, q, v, a, lam)), fd),
+        "rnea": t(lambda: dynamics.rnea(robot, q, v, a), lambda: pin_rnea(model, data, qp, v, a)),
+        "first": t(lambda: dynamics.rnea_derivatives(robot, q, v, a), lambda: pin_first(model, data, qp, v, a)),
+        "second": (second, fd),
+        "contraction": (contraction, fd),
     }
 
 
@@ -193,23 +210,22 @@ def verdicts(rows: list[dict]) -> list[str]:
     if row is None:
         return ["Targets not evaluated (needs talos_arm with N = 200)."]
     first, second, contr = (row[k][1] / row[k][0] for k in ("first", "second", "contraction"))
-    ok = lambda b: "MET" if b else "NOT MET"  # noqa: E731
     return [
         f"Target 1 (talos_arm, N=200): first derivatives no slower than the Pinocchio loop: "
-        f"ratio {first:.2f} (need >= 1) -> {ok(first >= 1.0)}",
+        f"ratio {first:.2f} (need >= 1) -> {'MET' if first >= 1.0 else 'NOT MET'}",
         f"Target 2 (talos_arm, N=200): second derivatives >= 3x faster than Pinocchio FD: "
-        f"ratio {second:.2f} (need >= 3) -> {ok(second >= 3.0)}",
+        f"ratio {second:.2f} (need >= 3) -> {'MET' if second >= 3.0 else 'NOT MET'}",
         f"(info) contraction vs Pinocchio FD at the same point: ratio {contr:.2f}",
     ]
 
 
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
-    try:
-        model = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-        cpu = f"{cpu} ({model})"
-    except (OSError, StopIteration):
-        pass
+    cpuinfo = Path("/proc/cpuinfo")
+    lines = cpuinfo.read_text().splitlines() if cpuinfo.exists() else []
+    names = [x.split(":", 1)[1].strip() for x in lines if x.startswith("model name")]
+    if names:
+        cpu = f"{cpu} ({names[0]})"
     return (
         f"machine: {cpu}, {os.cpu_count()} CPUs, {platform.system()} | python {platform.python_version()}, "
         f"numpy {np.__version__}, pinocchio {pin.__version__}, motionopt {motionopt.__version__}"
@@ -228,8 +244,8 @@ def main(argv: list[str] | None = None) -> None:
     command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])
     info = [
         machine(),
-        f"timing: median of >= {min_repeats} runs and >= {min_time} s per cell, after one warm-up; "
-        f"FD step {FD_STEP:g}; ratio = pinocchio / ours (> 1: motionopt faster)",
+        f"timing: medians over >= {min_repeats} interleaved rounds (ours, pinocchio) and >= {min_time} s per cell, "
+        f"after one warm-up; FD step {FD_STEP:g}; ratio = pinocchio / ours (> 1: motionopt faster)",
     ]
     print("\n".join(info), flush=True)
 

@@ -1,0 +1,324 @@
+#!/usr/bin/env python
+"""How the cost of one Newton iteration grows with the number of joints and of control points.
+
+One Newton iteration = J + ∇J + Hessian at a fresh x (motionopt's cache cleared and x perturbed,
+so nothing is reused) plus the Newton step solve, exactly as motionopt.solve computes it. Two
+series, median of --repeats each:
+
+- joints: robots/two_link_planar.urdf (2), ur5 (6), talos_arm (7), panda (9), 9 control points;
+- control points: 9, 17, 33, 65 on talos_arm.
+
+Each robot moves rest to rest in tf = 1 s between fixed, feasible configurations: q0 = neutral and
+qf = neutral + 0.3·(+1, −1, +1, …) rad, both clipped into the joint limits (5 % margin). The log-log
+slopes (np.polyfit) are printed and drawn in the legend of --png (default docs/scaling.png).
+
+Usage: python scripts/bench_scaling.py [--quick] [--repeats 15] [--png docs/scaling.png] [--markdown OUT.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+# Single-threaded BLAS unless the caller says otherwise: on this 2-core machine OpenBLAS's threads
+# fight the other processes and make small dense operations 3-100x slower and very noisy (measured:
+# a 35x35 eigh, median 23 ms threaded vs 0.14 ms with 1 thread, under load). Set
+# OPENBLAS_NUM_THREADS (etc.) explicitly to measure another setting; the output records it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np
+import pinocchio as pin
+import scipy
+import scipy.linalg
+
+import motionopt
+from motionopt import solvers
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = ["robots/two_link_planar.urdf", "ur5", "talos_arm", "panda"]
+CONTROL_POINTS = [9, 17, 33, 65]
+SERIES_ROBOT = "talos_arm"
+TF = 1.0
+OFFSET = 0.3
+MARGIN = 0.05
+PARTS = ("total", "eval", "step", "step_pd")
+
+
+def load(name: str) -> motionopt.Robot:
+    path = Path(name)
+    if path.suffix.lower() == ".urdf" and not path.is_absolute():
+        name = str(ROOT / path)
+    return motionopt.load_robot(name)
+
+
+def endpoints(robot: motionopt.Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed feasible q0, qf: neutral and neutral + OFFSET·(+1, −1, …), clipped into the limits."""
+    lo, hi = robot.lower, robot.upper
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    pad = np.where(finite, MARGIN * (hi - lo), 0.0)
+    lo_in, hi_in = np.where(finite, lo + pad, -np.inf), np.where(finite, hi - pad, np.inf)
+    q0 = np.clip(robot.neutral(), lo_in, hi_in)
+    sign = np.where(np.arange(robot.nv) % 2 == 0, 1.0, -1.0)
+    qf = np.clip(q0 + OFFSET * sign, lo_in, hi_in)
+    return q0, qf
+
+
+def newton_step_solver(problem):
+    """(H, g) → (the Newton direction as motionopt.solve computes it, whether H was modified):
+    banded ``newton_direction`` in current motionopt, dense ``modified_cholesky`` in older ones."""
+    if hasattr(solvers, "newton_direction"):
+        bandwidth = getattr(problem, "hessian_bandwidth", None)
+        return lambda H, g: solvers.newton_direction(H, g, bandwidth)
+    if hasattr(solvers, "modified_cholesky"):
+
+        def step(H, g):
+            c, mu = solvers.modified_cholesky(H)
+            return -scipy.linalg.cho_solve(c, g, check_finite=False), mu > 0
+
+        return step
+    return lambda H, g: (-np.linalg.solve(H, g), False)
+
+
+def measure(robot: motionopt.Robot, m: int, repeats: int, rng: np.random.Generator) -> dict:
+    """Median times [s] of one Newton iteration (total) and of its two parts, at fresh points near
+    the initial guess; plus the step on a positive definite Hessian of the same band (H shifted by
+    its smallest eigenvalue), i.e. the step's cost near a minimum, where no modification is needed."""
+    q0, qf = endpoints(robot)
+    problem = motionopt.MotionProblem(robot, q0, qf, tf=TF, control_points=m)
+    step = newton_step_solver(problem)
+    x0 = problem.initial_guess()
+
+    def fresh():
+        problem._cache_key = None
+        return x0 + 1e-7 * rng.standard_normal(x0.size)
+
+    def evaluate(x):
+        problem.cost(x)
+        g = problem.gradient(x)
+        return problem.hessian(x), g
+
+    H, g = evaluate(fresh())  # warm-up (einsum paths, constants)
+    modified = bool(step(H, g)[1])
+    lam_min = float(np.linalg.eigvalsh(H)[0])
+    H_pd = H + max(0.0, 1e-3 * abs(lam_min) - lam_min + 1e-9) * np.eye(H.shape[0])
+    total, evals, steps, pd_steps = [], [], [], []
+    for _ in range(repeats):
+        x = fresh()
+        t0 = time.perf_counter()
+        H, g = evaluate(x)
+        t1 = time.perf_counter()
+        step(H, g)
+        t2 = time.perf_counter()
+        step(H_pd, g)
+        t3 = time.perf_counter()
+        total.append(t2 - t0)
+        evals.append(t1 - t0)
+        steps.append(t2 - t1)
+        pd_steps.append(t3 - t2)
+    return {
+        "robot": robot.name,
+        "nv": robot.nv,
+        "m": m,
+        "nodes": problem.basis.nodes.size,
+        "size": problem.size,
+        "modified": modified,
+        "total": statistics.median(total),
+        "eval": statistics.median(evals),
+        "step": statistics.median(steps),
+        "step_pd": statistics.median(pd_steps),
+    }
+
+
+def slope(x, y) -> float:
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+HEADER = ["series", "robot", "joints n", "control points m", "nodes", "x size", "J+∇J+H [ms]", "step [ms]",
+          "H modified at x0", "iteration [ms]", "step, PD H [ms]"]  # fmt: skip
+
+
+def table(rows: list[tuple[str, dict]], markdown: bool = False) -> str:
+    body = [
+        [
+            s,
+            r["robot"],
+            str(r["nv"]),
+            str(r["m"]),
+            str(r["nodes"]),
+            str(r["size"]),
+            f"{1e3 * r['eval']:.3f}",
+            f"{1e3 * r['step']:.3f}",
+            "yes" if r["modified"] else "no",
+            f"{1e3 * r['total']:.3f}",
+            f"{1e3 * r['step_pd']:.3f}",
+        ]
+        for s, r in rows
+    ]
+    if markdown:
+        lines = ["| " + " | ".join(HEADER) + " |", "|---|---|" + "---:|" * (len(HEADER) - 2)]
+        return "\n".join(lines + ["| " + " | ".join(b) + " |" for b in body])
+    widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(HEADER)]
+
+    def line(cs):
+        return "  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(cs, widths)))
+
+    return "\n".join([line(HEADER)] + [line(b) for b in body])
+
+
+def plot(joints: list[dict], points: list[dict], slopes: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    series = [
+        (axes[0], joints, "nv", "joints n (control points m = 9)", "joints"),
+        (axes[1], points, "m", f"control points m ({SERIES_ROBOT}, n = 7)", "points"),
+    ]
+    for ax, rows, key, xlabel, name in series:
+        x = np.array([r[key] for r in rows], dtype=float)
+        for part, style, label in (("total", "o-", "Newton iteration"), ("eval", "s--", "J + ∇J + Hessian"),
+                                   ("step", "^:", "step solve at x0"),
+                                   ("step_pd", "v:", "step, PD Hessian")):  # fmt: skip
+            y = np.array([r[part] for r in rows]) * 1e3
+            k = slopes[name][part]
+            ax.loglog(x, y, style, label=f"{label}: slope {k:.2f}")
+        y = np.array([r["total"] for r in rows]) * 1e3
+        fit = np.polyfit(np.log(x), np.log(y), 1)
+        xx = np.geomspace(x.min(), x.max(), 50)
+        ax.loglog(xx, np.exp(np.polyval(fit, np.log(xx))), "k-", lw=0.6, alpha=0.6, label="fit of the iteration")
+        if name == "joints":
+            for r in rows:
+                ax.annotate(r["robot"].replace("two_link_planar", "2-link"), (r["nv"], 1e3 * r["total"]),
+                            textcoords="offset points", xytext=(4, 6), fontsize=8)  # fmt: skip
+        ax.set_xticks(x)
+        ax.set_xticklabels([str(int(v)) for v in x])
+        ax.minorticks_off()
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("time [ms] (median)")
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_title("one Newton iteration vs joints")
+    axes[1].set_title("one Newton iteration vs control points")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def source_state() -> str:
+    """The motionopt checkout being measured: commit, and whether the package has local changes."""
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "motionopt"],
+                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "motionopt source: unknown (not a git checkout)"
+    return f"motionopt source: commit {head}" + (" + uncommitted changes in motionopt/" if dirty else "")
+
+
+def threads_env() -> str:
+    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE")
+    found = [f"{k}={os.environ[k]}" for k in names if k in os.environ]
+    return f" ({', '.join(found)})" if found else " (BLAS threads: library default)"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="3 repeats per point")
+    parser.add_argument("--repeats", type=int, default=15, help="timed iterations per point, median (%(default)s)")
+    parser.add_argument("--robots", nargs="+", default=ROBOTS, help="joints series: URDF paths or names")
+    parser.add_argument("--control-points", nargs="+", type=int, default=CONTROL_POINTS, help="m series")
+    parser.add_argument("--png", default=str(ROOT / "docs" / "scaling.png"), help="log-log plot (%(default)s)")
+    parser.add_argument("--markdown", metavar="OUT.md", help="also write the table and slopes as Markdown")
+    args = parser.parse_args(argv)
+    repeats = 3 if args.quick else args.repeats
+    load1, load5, load15 = os.getloadavg()
+    busy = load1 >= 0.5
+    command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])
+    info = [
+        f"machine: {platform.machine()}, {os.cpu_count()} CPUs{threads_env()}",
+        f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+        f"pinocchio {pin.__version__}, motionopt {motionopt.__version__}",
+        source_state(),
+        f"load average at start: {load1:.2f} {load5:.2f} {load15:.2f}"
+        + (" -> machine BUSY, figures are PRELIMINARY" if busy else ""),
+        f"command: {command}",
+        f"timing: median of {repeats} iterations per point at fresh x, after one warm-up; tf = {TF} s, quadrature 10",
+    ]
+    print("\n".join(info), flush=True)
+    rng = np.random.default_rng(0)
+    rows: list[tuple[str, dict]] = []
+    joints = []
+    for name in args.robots:
+        robot = load(name)
+        q0, qf = endpoints(robot)
+        print(f"# {robot.name}: n = {robot.nv}, q0 = {np.round(q0, 3).tolist()}, qf = {np.round(qf, 3).tolist()}")
+        joints.append(measure(robot, 9, repeats, rng))
+        rows.append(("joints", joints[-1]))
+        print(table(rows).splitlines()[-1], flush=True)
+    series_robot = load(SERIES_ROBOT)
+    points = []
+    for m in args.control_points:
+        points.append(measure(series_robot, m, repeats, rng))
+        rows.append(("points", points[-1]))
+        print(table(rows).splitlines()[-1], flush=True)
+
+    slopes = {
+        name: {part: slope([r[key] for r in rs], [r[part] for r in rs]) for part in PARTS}
+        for name, rs, key in (("joints", joints, "nv"), ("points", points, "m"))
+    }
+    nodes_slope = slope([r["nodes"] for r in points], [r["total"] for r in points])
+    # the smallest case is dominated by fixed per-call overhead; the slope over the larger ones is closer
+    # to the asymptotic order
+    tail = {
+        name: {part: slope([r[key] for r in rs[-3:]], [r[part] for r in rs[-3:]]) for part in ("total", "eval")}
+        for name, rs, key in (("joints", joints, "nv"), ("points", points, "m"))
+        if len(rs) >= 4
+    }
+    lines = [
+        f"slope d log(time) / d log(n)  (joints, m = 9):     iteration {slopes['joints']['total']:.2f}, "
+        f"J+∇J+H {slopes['joints']['eval']:.2f}, step {slopes['joints']['step']:.2f}, "
+        f"step on a PD Hessian {slopes['joints']['step_pd']:.2f}",
+        f"slope d log(time) / d log(m)  ({SERIES_ROBOT}, n = 7): iteration {slopes['points']['total']:.2f}, "
+        f"J+∇J+H {slopes['points']['eval']:.2f}, step {slopes['points']['step']:.2f}, "
+        f"step on a PD Hessian {slopes['points']['step_pd']:.2f} "
+        f"(against the number of quadrature nodes, {nodes_slope:.2f})",
+    ]
+    for name, what in (("joints", "n"), ("points", "m")):
+        if name in tail:
+            lines.append(
+                f"slope over the 3 largest {what} only: iteration {tail[name]['total']:.2f}, "
+                f"J+∇J+H {tail[name]['eval']:.2f}"
+            )
+    plot(joints, points, slopes, Path(args.png))
+    load_end = os.getloadavg()
+    lines.append(f"load average at end: {load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f}")
+    print("\n" + table(rows) + "\n\n" + "\n".join(lines) + f"\n\nwrote {args.png}")
+    if args.markdown:
+        md = [
+            ("**PRELIMINARY: the machine was busy during this run.**\n" if busy or load_end[0] >= 0.5 else "")
+            + f"Command: `{command}`",
+            "",
+            *(f"- {x}" for x in info[:4] + info[5:]),
+            "",
+            table(rows, markdown=True),
+            "",
+            *(f"- {x}" for x in lines),
+        ]
+        Path(args.markdown).write_text("\n".join(md) + "\n")
+        print(f"wrote {args.markdown}")
+
+
+if __name__ == "__main__":
+    main()
