@@ -14,6 +14,7 @@ import argparse
 import os
 import signal
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Sequence
@@ -31,9 +32,8 @@ ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
 class _Parser(argparse.ArgumentParser):
     """argparse, with its usage errors as one line and exit code 2."""
 
-    def error(self, message: str):  # noqa: D401
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_BAD_INPUT, f"motionopt: error: {message}\n")
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"motionopt: error: {message} (see `{self.prog} --help`)\n")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -75,6 +75,18 @@ def _locks(items: Sequence[str] | None) -> dict[str, float] | None:
     return out
 
 
+def _unwritable(directory: Path) -> str | None:
+    """Why no file can be created in ``directory``, or None if one can. Creating one is the
+    only reliable test: permission bits do not stop root, and a read-only mount stops everyone."""
+    try:
+        fd, name = tempfile.mkstemp(dir=directory, prefix=".motionopt-probe-")
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    os.unlink(name)
+    return None
+
+
 def _check_output(path: str | None, suffix: str, what: str, inputs: Sequence[str | None] = ()) -> Path | None:
     """Fail before any work if ``path`` cannot be written: wrong suffix, missing or
     read-only directory, a directory in the way, or one of the inputs."""
@@ -83,13 +95,23 @@ def _check_output(path: str | None, suffix: str, what: str, inputs: Sequence[str
     p = Path(path)
     if p.suffix.lower() != suffix:
         raise MotionoptError(f"{what} {path!r} must end in {suffix}")
+    try:
+        return _check_writable(p, str(path), what, inputs)
+    except (OSError, ValueError) as exc:  # a name the file system cannot hold
+        raise MotionoptError(f"cannot write {what} {path}: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _check_writable(p: Path, path: str, what: str, inputs: Sequence[str | None]) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise MotionoptError(f"cannot write {what} {path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise MotionoptError(f"cannot write {what} {path}: directory {parent} is not writable")
     if p.is_dir():
         raise MotionoptError(f"cannot write {what} {path}: it is a directory")
+    if p.suffix.lower() == ".json" and p.with_suffix(".npz").is_dir():  # the trajectory written beside it
+        raise MotionoptError(f"cannot write {what} {path}: {p.with_suffix('.npz')} is a directory")
+    why = _unwritable(parent)
+    if why is not None:
+        raise MotionoptError(f"cannot write {what} {path}: directory {parent} is not writable ({why})")
     for src in inputs:
         if src is not None and Path(src).exists() and p.resolve() == Path(src).resolve():
             raise MotionoptError(f"{what} {path} would overwrite the input file {src}")
@@ -131,11 +153,18 @@ class _Progress:
 
 
 def _summary(result) -> str:
-    return (
+    text = (
         f"{result.method}: {result.message}\n"
         f"  J = {result.fun:.10g}, |grad J| = {result.grad_norm:.3e}, {result.nit} iterations, "
         f"{result.nfev} J / {result.njev} gradient / {result.nhev} Hessian evaluations, {result.time:.2f} s"
     )
+    excess, joint = result.problem.limit_violation(result.x)
+    if excess > 0:
+        text += (
+            f"\n  note: the motion leaves the position limits of joint {joint!r} by {excess:.3g} "
+            "(limits are enforced at q0 and qf only)"
+        )
+    return text
 
 
 def _sigterm_as_interrupt() -> None:
@@ -204,22 +233,23 @@ def _optimize(args) -> int:
     progress = _Progress(args.quiet)
     progress.header()
     result = solve(problem, method, tol=tol, max_iter=max_iter, line_search=line_search, x0=x0, callback=progress)
-    progress.flush()
-    print(_summary(result), file=sys.stdout if result.success else sys.stderr)
-    _write_outputs(result, out, plot, html, args.view, args.quiet)
+    _write_outputs(result, out, plot, html, args.view, args.quiet, progress)
     if result.interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
-def _write_outputs(result, out, plot, html, view, quiet) -> None:
+def _write_outputs(result, out, plot, html, view, quiet, progress) -> None:
     from .results import save_result
 
-    if out is not None:
-        # An interrupt while writing must not stop the result from being written.
-        with _deferred_interrupts():
+    # The run is over: a (further) Ctrl-C or SIGTERM, or a closed stdout, must not stop its result
+    # from being written, so it is written first.
+    with _DeferredInterrupts():
+        if out is not None:
             json_path, npz = save_result(result, out)
-        if not quiet:
+        progress.flush()
+        print(_summary(result), file=sys.stdout if result.success else sys.stderr)
+        if out is not None and not quiet:
             print(f"wrote {json_path} and {npz}")
     if result.interrupted:
         return
@@ -241,7 +271,7 @@ def _write_outputs(result, out, plot, html, view, quiet) -> None:
         replay(result)
 
 
-class _deferred_interrupts:
+class _DeferredInterrupts:
     """Hold SIGINT/SIGTERM until the block ends (short, atomic writes)."""
 
     def __enter__(self):
@@ -273,10 +303,15 @@ def _compare(args) -> int:
         raise MotionoptError(f"--out-dir {outdir} exists and is not a directory")
     if not outdir.exists():
         parent = outdir.parent if str(outdir.parent) else Path(".")
-        if not parent.is_dir() or not os.access(parent, os.W_OK):
-            raise MotionoptError(f"cannot create --out-dir {outdir}: {parent} is not a writable directory")
-    elif not os.access(outdir, os.W_OK):
-        raise MotionoptError(f"--out-dir {outdir} is not writable")
+        if not parent.is_dir():
+            raise MotionoptError(f"cannot create --out-dir {outdir}: directory {parent} does not exist")
+        why = _unwritable(parent)
+        if why is not None:
+            raise MotionoptError(f"cannot create --out-dir {outdir}: directory {parent} is not writable ({why})")
+    else:
+        why = _unwritable(outdir)
+        if why is not None:
+            raise MotionoptError(f"--out-dir {outdir} is not writable ({why})")
     problem = load_problem(args.problem)
     methods = args.methods or ["newton", "bfgs", "steepest", "hybrid"]
     for m in methods:
@@ -296,21 +331,25 @@ def _compare(args) -> int:
             progress[method].last = time.perf_counter()
 
     results = compare(problem, methods, tol=args.tol, max_iter=caps, line_search=args.line_search, callback=callback)
-    for p in progress.values():
-        p.flush()
-    outdir.mkdir(parents=True, exist_ok=True)
-    interrupted = any(r.interrupted for r in results.values())
-    table = format_table(results)
-    print()
-    print(table)
-    minima = "\n".join(f"- {m}: {describe_minimum(r)} (mid-motion excursion from the line, rad)" for m, r in results.items())
-    print(minima)
     from .io_utils import atomic_write_text
 
-    with _deferred_interrupts():
+    # The runs are over: a (further) Ctrl-C or SIGTERM, or a closed stdout, must not stop the results
+    # from being written, so they are written first.
+    with _DeferredInterrupts():
+        interrupted = any(r.interrupted for r in results.values())
+        table = format_table(results)
+        minima = "\n".join(
+            f"- {m}: {describe_minimum(r)} (mid-motion excursion from the line, rad)" for m, r in results.items()
+        )
+        outdir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(outdir / "table.md", table + "\n\n" + minima + "\n")
         for m, r in results.items():
             save_result(r, outdir / f"{m}.json")
+        for p in progress.values():
+            p.flush()
+        print()
+        print(table)
+        print(minima)
     if not interrupted:
         title = f"{problem.robot.name}: tol = {args.tol:g}"
         plot_convergence(results, outdir / "figure1_convergence.png", title=title)
@@ -320,7 +359,9 @@ def _compare(args) -> int:
 
             best = min(results, key=lambda m: results[m].fun)
             replay(results[best], html=outdir / "replay.html")
-    print(f"wrote {outdir}/: table.md, <method>.json/.npz" + ("" if interrupted else ", figure1_convergence.png, figure2_motion.png") + (", replay.html (the lowest J)" if args.html and not interrupted else ""))
+    figures = "" if interrupted else ", figure1_convergence.png, figure2_motion.png"
+    page = ", replay.html (the lowest J)" if args.html and not interrupted else ""
+    print(f"wrote {outdir}/: table.md, <method>.json/.npz{figures}{page}")
     return EXIT_INTERRUPTED if interrupted else EXIT_OK
 
 
@@ -392,10 +433,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("optimize", help="optimize one motion", description="Optimize one motion and write the result.")
     p.add_argument("problem", nargs="?", help="problem file (TOML); see robots/two_link_lift.toml")
-    p.add_argument("--method", choices=["newton", "bfgs", "steepest", "hybrid"], help="default: the file's, else newton")
+    p.add_argument(
+        "--method", choices=["newton", "bfgs", "steepest", "hybrid"], help="default: the file's, else newton"
+    )
     p.add_argument("--tol", type=float, help="stop when |grad J| < tol (default 1e-2)")
     p.add_argument("--max-iter", type=int, help="iteration cap")
-    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (exact for steepest)")
+    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (strong Wolfe)")
     p.add_argument("--init", metavar="RESULT", help="warm start from an earlier result file")
     p.add_argument("-o", "--output", metavar="RESULT.json", help="write the result (JSON + NPZ trajectory)")
     p.add_argument("--plot", metavar="PNG", help="write trajectories, torques and convergence")
@@ -405,21 +448,27 @@ def build_parser() -> argparse.ArgumentParser:
     _add_problem_options(p)
     p.set_defaults(func=_optimize)
 
-    p = sub.add_parser("compare", help="the paper's study: all methods, table and figures",
-                       description="Run newton, bfgs, steepest and hybrid from the linear initial guess.")
+    p = sub.add_parser(
+        "compare",
+        help="the paper's study: all methods, table and figures",
+        description="Run newton, bfgs, steepest and hybrid from the linear initial guess.",
+    )
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--tol", type=float, default=1e-2, help="stop when |grad J| < tol (default 1e-2, the paper's)")
     p.add_argument("--methods", nargs="+", metavar="METHOD", help="subset of newton bfgs steepest hybrid")
     p.add_argument("--max-iter", type=int, help="iteration cap for every method")
     p.add_argument("--steepest-max-iter", type=int, default=1000, help="cap for steepest descent (default 1000)")
-    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (exact for steepest)")
+    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (strong Wolfe)")
     p.add_argument("--out-dir", default="out", help="where the table, results and figures go (default ./out)")
     p.add_argument("--html", action="store_true", help="also write replay.html of the lowest-J motion")
     p.add_argument("--quiet", action="store_true", help="no iteration log")
     p.set_defaults(func=_compare)
 
-    p = sub.add_parser("check", help="validate our dynamics derivatives against Pinocchio",
-                       description="Compare rnea and its first/second derivatives with Pinocchio at random states.")
+    p = sub.add_parser(
+        "check",
+        help="validate our dynamics derivatives against Pinocchio",
+        description="Compare rnea and its first/second derivatives with Pinocchio at random states.",
+    )
     p.add_argument("robot", help="URDF path or example-robot-data name")
     p.add_argument("--samples", type=int, default=5, help="random states (default 5)")
     p.add_argument("--seed", type=int, default=0)
@@ -438,30 +487,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(text: object) -> str:
+    """``text`` on one printable line: newlines, control characters and lone surrogates
+    (from a file name, say) are shown as escapes."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"motionopt: warning: {message}", file=sys.stderr)
+    print(f"motionopt: warning: {_one_line(message)}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``motionopt`` command; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, a usage error: argparse has printed its line
+        return EXIT_OK if exc.code is None else exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
+    # Process-wide settings for the run, restored on return (main may be called in-process).
+    saved = warnings.showwarning, signal.getsignal(signal.SIGTERM), np.seterr(all="ignore")
     warnings.showwarning = _one_line_warning
     _sigterm_as_interrupt()
-    np.seterr(all="ignore")
     try:
         return args.func(args)
     except MotionoptError as exc:
-        print(f"motionopt: error: {exc}", file=sys.stderr)
+        print(f"motionopt: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("motionopt: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    finally:
+        warnings.showwarning = saved[0]
+        signal.signal(signal.SIGTERM, saved[1])
+        np.seterr(**saved[2])
 
 
 if __name__ == "__main__":

@@ -43,6 +43,8 @@ def _vector(name: str, value, n: int) -> np.ndarray:
         raise MotionoptError(f"{name} must be a list of {n} numbers, got {value!r}") from None
     if x.ndim == 0:
         x = np.full(n, float(x)) if name == "weights" else x.reshape(1)
+    if x.ndim != 1:
+        raise MotionoptError(f"{name} must be a flat list of {n} numbers, got an array of shape {x.shape}")
     if x.shape != (n,):
         raise MotionoptError(f"{name} must have {n} entries (one per joint), got {x.size}")
     if not np.all(np.isfinite(x)):
@@ -50,7 +52,7 @@ def _vector(name: str, value, n: int) -> np.ndarray:
     return x
 
 
-def _integer(name: str, value, minimum: int) -> int:
+def _integer(name: str, value, minimum: int, maximum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -58,6 +60,8 @@ def _integer(name: str, value, minimum: int) -> int:
             raise MotionoptError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise MotionoptError(f"{name} must be at least {minimum}, got {value}")
+    if value > maximum:
+        raise MotionoptError(f"{name} = {value} is unreasonably large (at most {maximum})")
     return int(value)
 
 
@@ -118,19 +122,19 @@ class MotionProblem:
         if not np.isfinite(tf) or tf <= 0:
             raise MotionoptError(f"tf must be a positive, finite duration in seconds, got {tf}")
         self.tf = tf
-        self.degree = _integer("degree", degree, 1)
+        self.degree = _integer("degree", degree, 1, 20)
         if boundary not in BOUNDARIES:
             raise MotionoptError(f"boundary must be one of {', '.join(map(repr, BOUNDARIES))}, got {boundary!r}")
         self.boundary = boundary
         fixed_each_end = 2 if boundary == "rest" else 1
         need = max(self.degree + 1, 2 * fixed_each_end + 1)
-        self.m = _integer("control_points", control_points, 1)
+        self.m = _integer("control_points", control_points, 1, 1000)
         if self.m < need:
             raise MotionoptError(
                 f"control_points = {self.m} is too few: degree {self.degree} with boundary {boundary!r} needs at "
                 f"least {need} (degree + 1, and one free point besides the {2 * fixed_each_end} fixed ones)"
             )
-        self.quadrature = _integer("quadrature", quadrature, 1)
+        self.quadrature = _integer("quadrature", quadrature, 1, 100)
         self.weights = np.ones(n) if weights is None else _vector("weights", weights, n)
         if np.any(self.weights < 0):
             raise MotionoptError(f"weights must be non-negative, got {self.weights.tolist()}")
@@ -146,6 +150,13 @@ class MotionProblem:
         self._P_fixed[:fixed_each_end] = self.q0
         self._P_fixed[self.m - fixed_each_end :] = self.qf
         self._initial = self._initial_points(initial)
+        with np.errstate(all="ignore"):
+            finite = all(np.all(np.isfinite(s)) for s in self._states(self.initial_guess()))
+        if not finite:
+            raise MotionoptError(
+                f"the initial trajectory's velocities or accelerations overflow: tf = {self.tf:g} s is too short "
+                "for this motion (or q0 / qf are too large)"
+            )
         self.nfev = self.ngev = self.nhev = 0
         self._cache_key: bytes | None = None
         self._cache: dict = {}
@@ -210,14 +221,14 @@ class MotionProblem:
             self._cache_key, self._cache = key, {"states": self._states(x)}
         return self._cache
 
-    def _dynamics(self, x: np.ndarray) -> DynamicsEvaluation:
+    def _dynamics(self, x: np.ndarray) -> DynamicsEvaluation | None:
+        """The dynamics at the nodes of x, or ``None`` where the trajectory itself overflows
+        (an absurd trial step): J is then +∞ and its derivatives NaN, which the solvers reject."""
         c = self._lookup(x)
         if "dynamics" not in c:
-            c["dynamics"] = DynamicsEvaluation(self.robot, *c["states"])
+            finite = all(np.all(np.isfinite(s)) for s in c["states"])
+            c["dynamics"] = DynamicsEvaluation(self.robot, *c["states"]) if finite else None
         return c["dynamics"]
-
-    def _tau(self, x: np.ndarray) -> np.ndarray:
-        return self._dynamics(x).tau
 
     def _lam(self, tau: np.ndarray) -> np.ndarray:
         """λ_k = w_k W τ_k ``(N, nv)``: the weights of eq. (13) and of eq. (14)'s second term."""
@@ -226,13 +237,18 @@ class MotionProblem:
     def cost(self, x: np.ndarray) -> float:
         """J(x) [N²·m²·s]."""
         self.nfev += 1
-        tau = self._tau(x)
+        dyn = self._dynamics(x)
+        if dyn is None:
+            return np.inf
+        tau = dyn.tau
         return float(0.5 * np.einsum("k,ki,ki->", self.basis.node_weights, tau * self.weights, tau))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """∂J/∂x ``(size,)``, eq. (13): ∫ τᵀ W ∂τ/∂P dt through B, Ḃ, B̈."""
         self.ngev += 1
         dyn = self._dynamics(x)
+        if dyn is None:
+            return np.full(self.size, np.nan)
         tau, dtau = dyn.tau, dyn.dtau
         n = self.nv
         G = np.einsum("ki,kij->kj", self._lam(tau), dtau)  # (N, 3n): τᵀW ∂τ/∂(q, v, a)
@@ -252,6 +268,8 @@ class MotionProblem:
         """
         self.nhev += 1
         dyn = self._dynamics(x)
+        if dyn is None:
+            return np.full((self.size, self.size), np.nan)
         n, d = self.nv, self.degree
         b = self.basis
         spans, Q = b.spans, b.quadrature
@@ -292,6 +310,20 @@ class MotionProblem:
         B, dB, ddB = self.basis.evaluate(t)
         q, v, a = B @ P, dB @ P, ddB @ P
         return Trajectory(t, q, v, a, rnea(self.robot, q, v, a))
+
+    def limit_violation(self, x: np.ndarray, samples: int = 400) -> tuple[float, str | None]:
+        """Largest excursion of the motion beyond the position limits [rad or m] and its joint.
+
+        Only q0 and qf are checked against the limits when the problem is built; the
+        optimal motion in between may leave them. Returns ``(0.0, None)`` if it does not.
+        """
+        q = self.sample(x, samples).q
+        r = self.robot
+        with np.errstate(invalid="ignore"):
+            excess = np.maximum(r.lower - q, q - r.upper)
+        excess = np.where(np.isfinite(excess), excess, 0.0).max(axis=0)
+        j = int(np.argmax(excess))
+        return (float(excess[j]), r.joint_names[j]) if excess[j] > 1e-9 else (0.0, None)
 
     def spec(self) -> dict:
         """Everything needed to rebuild this problem (see :func:`motionopt.problem_file.problem_from_dict`)."""

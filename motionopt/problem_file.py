@@ -30,14 +30,21 @@ import numpy as np
 
 from .exceptions import MotionoptError, did_you_mean
 from .problem import MotionProblem
-from .robot import load_robot
+from .robot import load_robot, path_exists
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["FIELDS", "SOLVER_FIELDS", "load_problem", "problem_from_dict", "read_problem_file"]
+__all__ = [
+    "FIELDS",
+    "SOLVER_FIELDS",
+    "check_problem_table",
+    "load_problem",
+    "problem_from_dict",
+    "read_problem_file",
+]
 
 # field → (accepted types, description); the first four are required
 FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
@@ -76,14 +83,31 @@ def _check_fields(table: dict, fields: dict, where: str) -> None:
             raise MotionoptError(f"{where}: field {key!r} must be {what}, got {type(value).__name__} {value!r}")
 
 
+def check_problem_table(table: dict, where: str) -> None:
+    """Check a problem table (of a problem file, or the ``problem`` of a result file):
+    known fields only, the required ones present, each of the right type. ``where``
+    starts every message (e.g. ``"problem file robots/lift.toml"``)."""
+    if not isinstance(table, dict):
+        raise MotionoptError(f"{where}: the problem must be a table of fields, got {type(table).__name__}")
+    _check_fields(table, FIELDS, where)
+    for key in REQUIRED:
+        if key not in table:
+            raise MotionoptError(f"{where}: required field {key!r} is missing")
+    if not table["robot"].strip():
+        raise MotionoptError(f"{where}: field 'robot' is empty; give a URDF path or an example-robot-data name")
+    _check_fields(table.get("solver", {}), SOLVER_FIELDS, f"{where} [solver]")
+
+
 def read_problem_file(path: str | os.PathLike) -> dict[str, Any]:
     """Read and check a problem file; returns its table with ``robot`` resolved to a
     path if it names a file beside the problem file."""
     path = Path(path)
-    if not path.exists():
+    if not path_exists(path):
         raise MotionoptError(f"problem file not found: {path}")
     if path.is_dir():
         raise MotionoptError(f"problem file is a directory, not a file: {path}")
+    if not path.is_file():
+        raise MotionoptError(f"problem file is not a regular file (a FIFO or device?): {path}")
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -94,15 +118,10 @@ def read_problem_file(path: str | os.PathLike) -> dict[str, Any]:
         raise MotionoptError(f"problem file {path} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise MotionoptError(f"problem file {path} is not valid TOML: {exc}") from None
-    where = f"problem file {path}"
-    _check_fields(table, FIELDS, where)
-    for key in REQUIRED:
-        if key not in table:
-            raise MotionoptError(f"{where}: required field {key!r} is missing")
-    _check_fields(table.get("solver", {}), SOLVER_FIELDS, f"{where} [solver]")
+    check_problem_table(table, f"problem file {path}")
     robot = table["robot"]
     beside = path.parent / robot
-    if robot.lower().endswith((".urdf", ".xml")) or os.sep in robot or beside.exists():
+    if robot.lower().endswith((".urdf", ".xml")) or os.sep in robot or path_exists(beside):
         table["robot"] = str(beside.resolve() if not Path(robot).is_absolute() else Path(robot))
     return table
 
@@ -112,9 +131,13 @@ def _configuration(name: str, value, robot) -> np.ndarray:
         if value != "neutral":
             raise MotionoptError(f'{name} must be a list of {robot.nv} numbers or "neutral", got {value!r}')
         return robot.neutral()
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        raise MotionoptError(f"{name} must be a list of {robot.nv} numbers, got {value!r}")
+    _numbers(name, value, robot.nv)
     return np.asarray(value, dtype=float)
+
+
+def _numbers(name: str, value, n: int) -> None:
+    if isinstance(value, list) and not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise MotionoptError(f"{name} must be a list of {n} numbers, got {value!r}")
 
 
 def problem_from_dict(spec: dict[str, Any], robot=None) -> MotionProblem:
@@ -123,6 +146,7 @@ def problem_from_dict(spec: dict[str, Any], robot=None) -> MotionProblem:
     spec = {k: v for k, v in spec.items() if k != "solver"}
     if robot is None:
         robot = load_robot(spec["robot"], lock=spec.get("lock"), fixed_base=spec.get("fixed_base", False))
+    _numbers("weights", spec.get("weights"), robot.nv)
     initial = spec.get("initial", "linear")
     if isinstance(initial, list):
         try:

@@ -6,7 +6,8 @@ problem (everything :func:`~motionopt.problem_file.problem_from_dict` needs), th
 method and its options, J, ‖g‖, iterations, success, status, message, evaluation
 counts, the control points ``(m, nv)``, knots, degree, tf and the iteration history.
 ``RESULT.npz`` holds ``t (T,)`` [s] and ``q, v, a, tau (T, nv)`` sampled at 100 Hz
-(at least 101 samples). Floats are written with ``repr`` precision, so saving and
+(at least 101 samples, at most 100 001: motions longer than 1000 s are sampled more
+coarsely). Floats are written with ``repr`` precision, so saving and
 loading round-trips exactly. Every file is written atomically.
 """
 
@@ -21,13 +22,33 @@ import numpy as np
 
 from .exceptions import MotionoptError
 from .io_utils import atomic_write_bytes, atomic_write_text
-from .problem_file import problem_from_dict
+from .problem_file import check_problem_table, problem_from_dict
+from .robot import path_exists
 from .solvers import SolveResult
 
 __all__ = ["SCHEMA", "SCHEMA_VERSION", "load_result", "save_result", "trajectory_path"]
 
 SCHEMA = "motionopt-result"
 SCHEMA_VERSION = 1
+MAX_SAMPLES = 100_001  # of the NPZ trajectory (100 Hz up to tf = 1000 s)
+# what load_result needs: field → accepted JSON types (a bool is not a number here)
+_FIELDS: dict[str, tuple[type, ...]] = {
+    "problem": (dict,),
+    "method": (str,),
+    "options": (dict,),
+    "fun": (int, float),
+    "grad_norm": (int, float),
+    "nit": (int,),
+    "nfev": (int,),
+    "njev": (int,),
+    "nhev": (int,),
+    "success": (bool,),
+    "status": (int,),
+    "message": (str,),
+    "time": (int, float),
+    "control_points": (list,),
+    "history": (dict,),
+}
 
 
 def trajectory_path(path: str | os.PathLike) -> Path:
@@ -69,12 +90,15 @@ def save_result(result: SolveResult, path: str | os.PathLike) -> tuple[Path, Pat
     path = Path(path)
     doc = json.dumps(result_to_dict(result), indent=1, allow_nan=True)
     p = result.problem
-    traj = p.sample(result.x, max(101, round(p.tf * 100) + 1))
+    traj = p.sample(result.x, max(101, min(MAX_SAMPLES, round(min(p.tf, 1e6) * 100) + 1)))
     buf = io.BytesIO()
     np.savez(buf, t=traj.t, q=traj.q, v=traj.v, a=traj.a, tau=traj.tau, joint_names=np.array(p.robot.joint_names))
     npz = trajectory_path(path)
-    atomic_write_bytes(npz, buf.getvalue())
-    atomic_write_text(path, doc + "\n")
+    try:
+        atomic_write_bytes(npz, buf.getvalue())
+        atomic_write_text(path, doc + "\n")
+    except OSError as exc:
+        raise MotionoptError(f"cannot write result file {path}: {exc.strerror or exc}") from None
     return path, npz
 
 
@@ -82,10 +106,12 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
     """Read a result JSON and rebuild its problem; ``.sample(t)`` and ``.problem`` work as
     after :func:`~motionopt.solve`. ``robot`` may be passed to reuse a loaded one."""
     path = Path(path)
-    if not path.exists():
+    if not path_exists(path):
         raise MotionoptError(f"result file not found: {path}")
     if path.is_dir():
         raise MotionoptError(f"result path is a directory, not a file: {path}")
+    if not path.is_file():
+        raise MotionoptError(f"result path is not a regular file (a FIFO or device?): {path}")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -98,6 +124,25 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
         raise MotionoptError(
             f"result file {path} has schema version {doc.get('schema_version')!r}; this motionopt reads version "
             f"{SCHEMA_VERSION}"
+        )
+    for key, types in _FIELDS.items():
+        value = doc.get(key)
+        if key not in doc:
+            raise MotionoptError(f"result file {path} is corrupt or incomplete: field {key!r} is missing")
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+            raise MotionoptError(
+                f"result file {path} is corrupt: field {key!r} must be {' or '.join(t.__name__ for t in types)}, "
+                f"got {type(value).__name__}"
+            )
+    for key in ("tol", "line_search"):
+        if key not in doc["options"]:
+            raise MotionoptError(f"result file {path} is corrupt or incomplete: field 'options.{key}' is missing")
+    check_problem_table(doc["problem"], f"result file {path}: problem")
+    saved_robot = doc.get("robot") if isinstance(doc.get("robot"), dict) else {}
+    if robot is not None and saved_robot.get("joint_names", robot.joint_names) != robot.joint_names:
+        raise MotionoptError(
+            f"result file {path} is a motion of robot {saved_robot.get('name')!r}, not of {robot.name!r} "
+            "(the joints differ)"
         )
     try:
         problem = problem_from_dict(doc["problem"], robot=robot)

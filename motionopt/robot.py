@@ -9,9 +9,14 @@ stores as ``(cos θ, sin θ)``, are converted by :meth:`Robot.to_pinocchio`.
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
+import sys
+import tempfile
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,7 +25,7 @@ import pinocchio as pin
 
 from .exceptions import MotionoptError, did_you_mean
 
-__all__ = ["Robot", "example_robot_names", "load_robot"]
+__all__ = ["Robot", "example_robot_names", "load_robot", "path_exists"]
 
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
 _CONTINUOUS = {
@@ -30,6 +35,7 @@ _CONTINUOUS = {
     "JointModelRevoluteUnboundedUnaligned": None,
 }
 _PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2, "JointModelPrismaticUnaligned": None}
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 _ADVICE = {
     "JointModelFreeFlyer": "a floating base: load it with a fixed base (load_robot(..., fixed_base=True), "
     "or --fixed-base on the command line)",
@@ -143,6 +149,15 @@ class Robot:
         return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
 
 
+def path_exists(path: str | os.PathLike) -> bool:
+    """``Path(path).exists()``, but False rather than an exception for a name the file
+    system cannot hold (too long, a NUL byte)."""
+    try:
+        return Path(path).exists()
+    except (OSError, ValueError):
+        return False
+
+
 def example_robot_names() -> list[str]:
     """Names that ``example_robot_data.load`` knows."""
     from example_robot_data.robots_loader import ROBOTS
@@ -170,8 +185,10 @@ def load_robot(
             malformed, or a joint is not supported (the message names it).
     """
     text = os.fspath(source)
+    if not text.strip():
+        raise MotionoptError("robot is empty: give a URDF path or an example-robot-data name")
     path = Path(text).expanduser()
-    looks_like_path = path.suffix.lower() in (".urdf", ".xml") or os.sep in text or path.exists()
+    looks_like_path = path.suffix.lower() in (".urdf", ".xml") or os.sep in text or path_exists(path)
     if looks_like_path:
         model, visual, name, src = _load_urdf(path, fixed_base)
     else:
@@ -204,14 +221,18 @@ def _load_example(name: str, fixed_base: bool):
 
 
 def _load_urdf(path: Path, fixed_base: bool):
-    if not path.exists():
+    if not path_exists(path):
         raise MotionoptError(f"URDF file not found: {path}")
     if path.is_dir():
         raise MotionoptError(f"URDF path is a directory, not a file: {path}")
+    if not path.is_file():
+        raise MotionoptError(f"URDF path is not a regular file (a FIFO or device?): {path}")
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MotionoptError(f"cannot read URDF file {path}: {exc.__class__.__name__}: {exc}") from None
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MotionoptError(f"cannot read URDF file {path}: it is not UTF-8 text") from None
+    except OSError as exc:
+        raise MotionoptError(f"cannot read URDF file {path}: {exc.strerror or exc}") from None
     _check_urdf_text(text, path)
     model, _, visual = _build_from_urdf(path.resolve(), fixed_base)
     return model, visual, path.stem, str(path.resolve())
@@ -231,6 +252,15 @@ def _check_urdf_text(text: str, path: Path) -> None:
     movable = []
     for joint in root.findall("joint"):
         jname = joint.get("name")
+        kind = joint.get("type")
+        if kind not in _URDF_JOINT_TYPES:
+            raise MotionoptError(
+                f"URDF {path}: joint {jname!r} "
+                + (f"has type {kind!r}" if kind else "has no type")
+                + "; URDF joint types are "
+                + ", ".join(_URDF_JOINT_TYPES)
+                + did_you_mean(str(kind), _URDF_JOINT_TYPES)
+            )
         for tag in ("parent", "child"):
             el = joint.find(tag)
             ref = None if el is None else el.get("link")
@@ -239,20 +269,35 @@ def _check_urdf_text(text: str, path: Path) -> None:
                     f"URDF {path}: joint {jname!r} references {tag} link {ref!r}, which is not defined"
                     + did_you_mean(str(ref), [n for n in links if n])
                 )
-        if joint.get("type") not in ("fixed", None):
+        if kind != "fixed":
             movable.append(joint)
     if not movable:
         raise MotionoptError(f"URDF {path} has no movable joint (all joints are fixed)")
-    # A moving link subtree without any mass makes the mass matrix singular.
+    mass = {name: _link_mass(link, name, path) for name, link in links.items()}
+    # The joints must form a tree: one parent joint per link, no loop.
     child_of: dict[str, list[str]] = {}
+    parent_joint: dict[str, str] = {}
     for joint in root.findall("joint"):
-        child_of.setdefault(joint.find("parent").get("link"), []).append(joint.find("child").get("link"))
+        parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
+        if child in parent_joint:
+            raise MotionoptError(
+                f"URDF {path}: link {child!r} is the child of joints {parent_joint[child]!r} and "
+                f"{joint.get('name')!r}; a link has at most one parent joint"
+            )
+        parent_joint[child] = joint.get("name")
+        child_of.setdefault(parent, []).append(child)
+    reached, todo = set(), [name for name in links if name not in parent_joint]
+    while todo:
+        reached.add(link := todo.pop())
+        todo.extend(child_of.get(link, []))
+    if len(reached) < len(links):
+        loop = ", ".join(repr(n) for n in links if n not in reached)
+        raise MotionoptError(f"URDF {path}: the joints form a loop through link(s) {loop}")
 
-    def subtree_mass(link: str) -> float:
-        el = links[link].find("inertial/mass")
-        own = float(el.get("value", 0.0)) if el is not None else 0.0
-        return own + sum(subtree_mass(c) for c in child_of.get(link, []))
+    def subtree_mass(link: str) -> float:  # terminates: the joints form a tree
+        return mass[link] + sum(subtree_mass(c) for c in child_of.get(link, []))
 
+    # A moving link subtree without any mass makes the mass matrix singular.
     for joint in movable:
         child = joint.find("child").get("link")
         if subtree_mass(child) <= 0.0:
@@ -262,22 +307,78 @@ def _check_urdf_text(text: str, path: Path) -> None:
             )
 
 
+def _link_mass(link: ET.Element, name: str, path: Path) -> float:
+    """The mass of a link (0 without <inertial>), after checking its inertial numbers
+    (urdfdom only prints a complaint about a bad one and drops the whole <inertial>)."""
+    inertial = link.find("inertial")
+    if inertial is None:
+        return 0.0
+    checks = [("mass", "value")] + [("inertia", a) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")]
+    values = {}
+    for tag, attr in checks:
+        el = inertial.find(tag)
+        text = None if el is None else el.get(attr)
+        if text is None:
+            continue  # urdfdom reports what is missing
+        try:
+            values[attr] = float(text)
+        except ValueError:
+            values[attr] = math.nan
+        if not math.isfinite(values[attr]) or (attr == "value" and values[attr] < 0):
+            what = "a finite, non-negative number" if attr == "value" else "a finite number"
+            raise MotionoptError(f"URDF {path}: link {name!r} has <{tag} {attr}={text!r}>, which must be {what}")
+    return values.get("value", 0.0)
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Collect what C++ code (urdfdom) writes to file descriptor 2 during the block, so that
+    its complaints end up in our one-line message (or a warning), not as loose lines on stderr."""
+    lines: list[str] = []
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all (closed): nothing to keep clean
+        yield lines
+        return
+    try:
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield lines
+            finally:
+                os.dup2(saved, 2)
+                tmp.seek(0)
+                text = tmp.read().decode("utf-8", errors="replace")
+                lines += [ln.split(":", 1)[1].strip() for ln in text.splitlines() if ln.startswith(("Error:", "Warn"))]
+    finally:
+        os.close(saved)
+
+
 def _package_dirs(path: Path) -> list[str]:
     dirs = [str(p) for p in list(path.parents)[:4]]
     try:
         import example_robot_data
 
-        dirs.append(str(Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / ".."))
+        robots = Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")).resolve()
+        dirs += [str(robots.parent), str(robots.parent.parent)]  # package://example-robot-data/robots/...
     except Exception:
         pass
     return dirs
 
 
 def _build_from_urdf(path: Path, fixed_base: bool):
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:
-        raise MotionoptError(f"Pinocchio cannot parse URDF {path}: {exc}") from None
+    error = None
+    with _native_stderr() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:
+            error = exc
+    if error is not None:
+        raise MotionoptError(f"Pinocchio cannot parse URDF {path}: {said[0] if said else error}")
+    for line in said:
+        warnings.warn(f"URDF {path.name}: {line}", stacklevel=3)
     visual = None
     try:
         with warnings.catch_warnings():
@@ -360,9 +461,11 @@ def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, 
         kind = joint.shortname()
         jname = model.names[jid]
         if kind not in _REVOLUTE and kind not in _CONTINUOUS and kind not in _PRISMATIC:
-            what = _ADVICE.get(
-                kind, f"a {kind} joint, which motionopt does not support: lock it (lock={{{jname!r}: value}})"
-            )
+            what = _ADVICE.get(kind, f"a {kind} joint, which motionopt does not support: lock it")
+            if kind == "JointModelFreeFlyer" and os.path.isfile(source):  # written in the URDF itself
+                what = "a floating joint: make it fixed in the URDF, or lock it"
+            if what.endswith("lock it"):
+                what += f" (lock = {{ {jname} = 0.0 }} in a problem file, --lock {jname}=0 on the command line)"
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is {what}")
         if joint.idx_v != jid - 1:
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is not a plain 1-dof joint (mimic?); lock it")

@@ -81,7 +81,19 @@ def test_optimize_writes_result_and_plot(optimized):
 
 def test_optimize_not_converged_exits_1():
     proc = run(
-        "optimize", "--robot", URDF, "--q0", "1.5707963", "0", "--qf", "0", "0", "--tf", "1", "--max-iter", "2",
+        "optimize",
+        "--robot",
+        URDF,
+        "--q0",
+        "1.5707963",
+        "0",
+        "--qf",
+        "0",
+        "0",
+        "--tf",
+        "1",
+        "--max-iter",
+        "2",
         expect=1,
     )
     text = proc.stdout + proc.stderr

@@ -202,8 +202,11 @@ def _first_term(p: MotionProblem, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
     return Jt.T @ (scale[:, None] * Jt)
 
 
-@pytest.mark.parametrize(("path", "overrides"), [(LIFT, {}), (LIFT, {"weights": [2.0, 0.3]}), (TALOS, {})],
-                         ids=["lift", "lift-weights", "talos"])
+@pytest.mark.parametrize(
+    ("path", "overrides"),
+    [(LIFT, {}), (LIFT, {"weights": [2.0, 0.3]}), (TALOS, {})],
+    ids=["lift", "lift-weights", "talos"],
+)
 def test_gauss_newton_is_the_first_term(path, overrides):
     exact = make(path, **overrides)
     gn = make(path, hessian="gauss-newton", **overrides)
