@@ -7,11 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .exceptions import MotionoptError
 from .results import load_result
 from .solvers import SolveResult
 from .viewer import serve, write_html
 
 __all__ = ["replay"]
+
+MAX_FRAMES = 100_000  # an hour of motion at 30 frames/s
 
 
 def replay(
@@ -30,6 +33,10 @@ def replay(
     if not isinstance(result, SolveResult):
         result = load_result(result)
     p = result.problem
+    if not p.tf * fps <= MAX_FRAMES:
+        raise MotionoptError(
+            f"the motion lasts {p.tf:g} s, too long to replay at {fps:g} frames/s (at most {MAX_FRAMES} frames)"
+        )
     t = np.linspace(0.0, p.tf, max(2, int(np.ceil(p.tf * fps)) + 1))
     q = p.sample(result.x, t).q
     if html is not None:

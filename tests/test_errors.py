@@ -884,3 +884,13 @@ def test_init_with_a_result_of_another_size(tmp_path, env):
     proc, _ = run_cli(["optimize", str(LIFT), "--init", str(r), "--control-points", "10", "-o", "OUT.json"], tmp_path)
     assert "its control points are 9×2, this problem needs 10×2" in error_line(proc)
     assert not (tmp_path / "OUT.json").exists()
+
+
+def test_replay_of_an_absurdly_long_motion_is_refused():
+    """A result with tf = 1e9 s would need 3e10 frames: refused with the package's error, not a memory blow-up."""
+    from motionopt import MotionProblem, replay
+
+    p = MotionProblem(load_robot(URDF), [1.5707963267948966, 0.0], [0.0, 0.0], tf=1e9)
+    r = solve(p, "newton", max_iter=0)
+    with pytest.raises(MotionoptError, match="too long to replay"):
+        replay(r, html="never-written.html")
