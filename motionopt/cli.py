@@ -394,7 +394,14 @@ def _robots(args) -> int:
 
     print("shipped problems and robots (" + str(ROBOTS_DIR) + "):")
     for p in sorted(ROBOTS_DIR.glob("*.toml")) + sorted(ROBOTS_DIR.glob("*.urdf")):
-        first = next((ln.lstrip("# ").strip() for ln in p.read_text().splitlines() if ln.startswith("#")), "")
+        first = next(
+            (
+                ln.strip().lstrip("#").removeprefix("<!--").strip()
+                for ln in p.read_text().splitlines()
+                if ln.startswith("#") or ln.strip().startswith("<!--")
+            ),
+            "",
+        )
         print(f"  {p.name:28s} {first}")
     print("\nexample-robot-data names (fixed-base arms load directly; legged robots need --fixed-base):")
     names = example_robot_names()
