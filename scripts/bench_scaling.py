@@ -22,7 +22,6 @@ import os
 import platform
 import shlex
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 import scipy
 import scipy.linalg
+from benchlib import source_state, thread_settings
 
 import motionopt
 from motionopt import solvers
@@ -72,29 +72,16 @@ def endpoints(robot: motionopt.Robot) -> tuple[np.ndarray, np.ndarray]:
     return q0, qf
 
 
-def newton_step_solver(problem):
-    """(H, g) → (the Newton direction as motionopt.solve computes it, whether H was modified):
-    banded ``newton_direction`` in current motionopt, dense ``modified_cholesky`` in older ones."""
-    if hasattr(solvers, "newton_direction"):
-        bandwidth = getattr(problem, "hessian_bandwidth", None)
-        return lambda H, g: solvers.newton_direction(H, g, bandwidth)
-    if hasattr(solvers, "modified_cholesky"):
-
-        def step(H, g):
-            c, mu = solvers.modified_cholesky(H)
-            return -scipy.linalg.cho_solve(c, g, check_finite=False), mu > 0
-
-        return step
-    return lambda H, g: (-np.linalg.solve(H, g), False)
-
-
 def measure(robot: motionopt.Robot, m: int, repeats: int, rng: np.random.Generator) -> dict:
     """Median times [s] of one Newton iteration (total) and of its two parts, at fresh points near
     the initial guess; plus the step on a positive definite Hessian of the same band (H shifted by
     its smallest eigenvalue), i.e. the step's cost near a minimum, where no modification is needed."""
     q0, qf = endpoints(robot)
     problem = motionopt.MotionProblem(robot, q0, qf, tf=TF, control_points=m)
-    step = newton_step_solver(problem)
+
+    def step(H, g):
+        return solvers.newton_direction(H, g, problem.hessian_bandwidth)
+
     x0 = problem.initial_guess()
 
     def fresh():
@@ -215,24 +202,6 @@ def plot(joints: list[dict], points: list[dict], slopes: dict, path: Path) -> No
     plt.close(fig)
 
 
-def source_state() -> str:
-    """The motionopt checkout being measured: commit, and whether the package has local changes."""
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "motionopt"],
-                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.CalledProcessError):
-        return "motionopt source: unknown (not a git checkout)"
-    return f"motionopt source: commit {head}" + (" + uncommitted changes in motionopt/" if dirty else "")
-
-
-def threads_env() -> str:
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE")
-    found = [f"{k}={os.environ[k]}" for k in names if k in os.environ]
-    return f" ({', '.join(found)})" if found else " (BLAS threads: library default)"
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="3 repeats per point")
@@ -247,7 +216,8 @@ def main(argv: list[str] | None = None) -> None:
     busy = load1 >= 0.5
     command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])
     info = [
-        f"machine: {platform.machine()}, {os.cpu_count()} CPUs{threads_env()}",
+        f"machine: {platform.machine()}, {os.cpu_count()} CPUs "
+        f"({thread_settings() or 'BLAS threads: library default'})",
         f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
         f"pinocchio {pin.__version__}, motionopt {motionopt.__version__}",
         source_state(),

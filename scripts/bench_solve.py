@@ -32,7 +32,6 @@ import os
 import platform
 import shlex
 import statistics
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ import pinocchio as pin
 import scipy
 import scipy.linalg
 import scipy.optimize
+from benchlib import source_state, thread_settings
 
 import motionopt
 from motionopt import solvers
@@ -425,17 +425,6 @@ def timed_runs(name, problem, tol, method, fn, repeats) -> dict:
     }
 
 
-def newton_step_solver(problem):
-    """(H, g) → the Newton direction exactly as motionopt.solve computes it, whichever version of
-    motionopt.solvers is installed (banded ``newton_direction`` or dense ``modified_cholesky``)."""
-    if hasattr(solvers, "newton_direction"):
-        bandwidth = getattr(problem, "hessian_bandwidth", None)
-        return lambda H, g: solvers.newton_direction(H, g, bandwidth)[0]
-    if hasattr(solvers, "modified_cholesky"):
-        return lambda H, g: -scipy.linalg.cho_solve(solvers.modified_cholesky(H)[0], g, check_finite=False)
-    return lambda H, g: -np.linalg.solve(H, g)
-
-
 def motion_extent(problem, x, samples: int = 400) -> dict:
     """Max |q̇| and max joint-limit violation of the spline motion x (sampled)."""
     tr = problem.sample(x, samples)
@@ -458,7 +447,8 @@ def evaluation_costs(name, problem, repeats, croc) -> dict:
 
         return median_time(once, repeats)
 
-    step = newton_step_solver(problem)
+    def step(H, g):
+        return solvers.newton_direction(H, g, problem.hessian_bandwidth)[0]
 
     def newton_step(x):
         return step(problem.hessian(x), problem.gradient(x))
@@ -673,26 +663,13 @@ def machine() -> list[str]:
     if names:
         cpu = f"{cpu} ({names[0]})"
     croc = crocoddyl.__version__ if crocoddyl is not None else f"not importable ({CROCODDYL_MISSING})"
-    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_CORETYPE")
-    env = ", ".join(f"{k}={os.environ[k]}" for k in names if k in os.environ)
+    env = thread_settings()
     return [
         f"machine: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}",
         f"python {platform.python_version()} ({sys.executable}), numpy {np.__version__}, scipy {scipy.__version__}, "
         f"pinocchio {pin.__version__}, crocoddyl {croc}, motionopt {motionopt.__version__}"
         + (f"; {env}" if env else ""),
     ]
-
-
-def source_state() -> str:
-    """The motionopt checkout being measured: commit, and whether the package has local changes."""
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "motionopt"],
-                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.CalledProcessError):
-        return "motionopt source: unknown (not a git checkout)"
-    return f"motionopt source: commit {head}" + (" + uncommitted changes in motionopt/" if dirty else "")
 
 
 def load_line(when: str) -> tuple[str, bool]:
