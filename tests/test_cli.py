@@ -7,14 +7,13 @@ never print a Python traceback. Outputs go to pytest's temporary directories.
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_motionopt
 
 from motionopt import load_result
 
@@ -26,16 +25,7 @@ TIMEOUT = 120  # s; each run takes ~1–5 s, the cap only keeps a hang from stal
 
 
 def run(*args: str, expect: int | None = 0) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONIOENCODING="utf-8", MPLBACKEND="Agg")
-    proc = subprocess.run(
-        [sys.executable, "-m", "motionopt.cli", *map(str, args)],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        encoding="utf-8",
-        timeout=TIMEOUT,
-    )
+    proc = run_motionopt(*args, timeout=TIMEOUT)
     assert "Traceback" not in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stdout, proc.stdout
     if expect is not None:

@@ -9,49 +9,26 @@ result file written.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import LIFT, lift, run_motionopt
 
 from motionopt import MotionoptError, load_problem, load_result, load_robot, solve
-from motionopt.problem_file import problem_from_dict, read_problem_file
 from motionopt.solvers import newton_direction
 
 ROOT = Path(__file__).resolve().parents[1]
-LIFT = ROOT / "robots" / "two_link_lift.toml"
 # overflow is what these tests provoke: numpy's RuntimeWarnings about it are expected
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 # status codes of motionopt.solvers
 CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE = 0, 1, 2, 3
 
 
-@cache
-def _robot(source: str):
-    return load_robot(source)
-
-
-def lift(**overrides):
-    spec = read_problem_file(LIFT)
-    spec.update(overrides)
-    return problem_from_dict(spec, robot=_robot(spec["robot"]))
-
-
 def run_cli(*argv: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONIOENCODING="utf-8", MPLBACKEND="Agg")
-    proc = subprocess.run(
-        [sys.executable, "-m", "motionopt.cli", *map(str, argv)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        encoding="utf-8",
-        timeout=120,
-    )
+    proc = run_motionopt(*argv, cwd=cwd)
     assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr
     assert "motionopt: error:" not in proc.stderr, proc.stderr
     return proc

@@ -20,12 +20,12 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import LIFT, run_motionopt
 
 from motionopt import load_result
 
 ROOT = Path(__file__).resolve().parents[1]
 TALOS = ROOT / "robots" / "talos_arm_reach.toml"
-LIFT = ROOT / "robots" / "two_link_lift.toml"
 STARTUP_TIMEOUT = 90  # s until the iteration log shows enough lines (normally ~2 s)
 EXIT_TIMEOUT = 60  # s from the signal to the exit (normally well under 1 s)
 ITERATION = re.compile(r"^\s*(?:(?P<method>[a-z]+)\s+)?(?P<it>\d+)\s+\S+\s+\S+\s+\S+\s+\S+s$")
@@ -179,16 +179,7 @@ def test_interrupt_before_the_run_starts_writes_nothing(tmp_path):
 
 # --------------------------------------------------------------------------- atomic writes
 def _run(*argv, cwd) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONIOENCODING="utf-8", MPLBACKEND="Agg")
-    return subprocess.run(
-        [sys.executable, "-m", "motionopt.cli", *map(str, argv)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        encoding="utf-8",
-        timeout=120,
-    )
+    return run_motionopt(*argv, cwd=cwd)
 
 
 def test_existing_result_survives_a_failed_run(tmp_path):

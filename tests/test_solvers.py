@@ -11,33 +11,19 @@ the two minima differ by ≈ 14.
 
 from __future__ import annotations
 
-from functools import cache
 from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.optimize
+from helpers import lift
 
-from motionopt import MotionoptError, load_robot, solve
-from motionopt.problem_file import problem_from_dict, read_problem_file
+from motionopt import MotionoptError, solve
 
 ROOT = Path(__file__).resolve().parents[1]
-LIFT = ROOT / "robots" / "two_link_lift.toml"
 TOL = 1e-2
 STEEPEST_CAP = 300
-
-
-@cache
-def _robot(source: str):
-    return load_robot(source)
-
-
-def lift(**overrides):
-    """A fresh lifting problem (fresh evaluation counters), robot loaded once."""
-    spec = read_problem_file(LIFT)
-    spec.update(overrides)
-    return problem_from_dict(spec, robot=_robot(spec["robot"]))
 
 
 @pytest.fixture(scope="module")
