@@ -14,7 +14,9 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+from .exceptions import MotionoptError
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "path_exists", "read_input_bytes"]
 
 
 def _umask() -> int:
@@ -71,3 +73,31 @@ def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding=encoding)
     return Path(path)
+
+
+def path_exists(path: str | os.PathLike) -> bool:
+    """``Path(path).exists()``, but False rather than an exception for a name the file
+    system cannot hold (too long, a NUL byte)."""
+    try:
+        return Path(path).exists()
+    except (OSError, ValueError):
+        return False
+
+
+def read_input_bytes(path: str | os.PathLike, file_noun: str, path_noun: str) -> bytes:
+    """The bytes of an input file, or :class:`~motionopt.exceptions.MotionoptError` saying
+    it is missing, a directory, not a regular file, or unreadable.
+
+    ``file_noun`` / ``path_noun`` name it in the messages, e.g. ``"URDF file"`` / ``"URDF path"``.
+    """
+    path = Path(path)
+    if not path_exists(path):
+        raise MotionoptError(f"{file_noun} not found: {path}")
+    if path.is_dir():
+        raise MotionoptError(f"{path_noun} is a directory, not a file: {path}")
+    if not path.is_file():
+        raise MotionoptError(f"{path_noun} is not a regular file (a FIFO or device?): {path}")
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise MotionoptError(f"cannot read {file_noun} {path}: {exc.strerror or exc}") from None

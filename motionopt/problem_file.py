@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 
 from .exceptions import MotionoptError, did_you_mean
+from .io_utils import path_exists, read_input_bytes
 from .problem import MotionProblem
-from .robot import load_robot, path_exists
+from .robot import load_robot
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -102,16 +103,7 @@ def read_problem_file(path: str | os.PathLike) -> dict[str, Any]:
     """Read and check a problem file; returns its table with ``robot`` resolved to a
     path if it names a file beside the problem file."""
     path = Path(path)
-    if not path_exists(path):
-        raise MotionoptError(f"problem file not found: {path}")
-    if path.is_dir():
-        raise MotionoptError(f"problem file is a directory, not a file: {path}")
-    if not path.is_file():
-        raise MotionoptError(f"problem file is not a regular file (a FIFO or device?): {path}")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise MotionoptError(f"cannot read problem file {path}: {exc.strerror or exc}") from None
+    raw = read_input_bytes(path, "problem file", "problem file")
     try:
         table = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:

@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import MotionoptError
-from .io_utils import atomic_write_bytes, atomic_write_text
+from .io_utils import atomic_write_bytes, atomic_write_text, read_input_bytes
 from .problem_file import check_problem_table, problem_from_dict
-from .robot import path_exists
 from .solvers import SolveResult
 
 __all__ = ["SCHEMA", "SCHEMA_VERSION", "load_result", "save_result", "trajectory_path"]
@@ -106,16 +105,9 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
     """Read a result JSON and rebuild its problem; ``.sample(t)`` and ``.problem`` work as
     after :func:`~motionopt.solve`. ``robot`` may be passed to reuse a loaded one."""
     path = Path(path)
-    if not path_exists(path):
-        raise MotionoptError(f"result file not found: {path}")
-    if path.is_dir():
-        raise MotionoptError(f"result path is a directory, not a file: {path}")
-    if not path.is_file():
-        raise MotionoptError(f"result path is not a regular file (a FIFO or device?): {path}")
+    raw = read_input_bytes(path, "result file", "result path")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise MotionoptError(f"cannot read result file {path}: {exc.strerror or exc}") from None
+        doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise MotionoptError(f"result file {path} is corrupt (not JSON: {exc})") from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:

@@ -24,8 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import MotionoptError, did_you_mean
+from .io_utils import path_exists, read_input_bytes
 
-__all__ = ["Robot", "example_robot_names", "load_robot", "path_exists"]
+__all__ = ["Robot", "example_robot_names", "load_robot"]
 
 _REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
 _CONTINUOUS = {
@@ -149,15 +150,6 @@ class Robot:
         return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
 
 
-def path_exists(path: str | os.PathLike) -> bool:
-    """``Path(path).exists()``, but False rather than an exception for a name the file
-    system cannot hold (too long, a NUL byte)."""
-    try:
-        return Path(path).exists()
-    except (OSError, ValueError):
-        return False
-
-
 def example_robot_names() -> list[str]:
     """Names that ``example_robot_data.load`` knows."""
     from example_robot_data.robots_loader import ROBOTS
@@ -221,18 +213,11 @@ def _load_example(name: str, fixed_base: bool):
 
 
 def _load_urdf(path: Path, fixed_base: bool):
-    if not path_exists(path):
-        raise MotionoptError(f"URDF file not found: {path}")
-    if path.is_dir():
-        raise MotionoptError(f"URDF path is a directory, not a file: {path}")
-    if not path.is_file():
-        raise MotionoptError(f"URDF path is not a regular file (a FIFO or device?): {path}")
+    raw = read_input_bytes(path, "URDF file", "URDF path")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise MotionoptError(f"cannot read URDF file {path}: it is not UTF-8 text") from None
-    except OSError as exc:
-        raise MotionoptError(f"cannot read URDF file {path}: {exc.strerror or exc}") from None
     _check_urdf_text(text, path)
     model, _, visual = _build_from_urdf(path.resolve(), fixed_base)
     return model, visual, path.stem, str(path.resolve())
