@@ -301,3 +301,92 @@ def test_invalid_arguments_raise_motionopt_error():
         solve(p, "newton", max_iter=-1)
     with pytest.raises(MotionoptError, match="x0"):
         solve(p, "newton", x0=np.zeros(3))
+
+
+# --------------------------------------------------------------------------- pinned behaviour
+# Iteration and evaluation counts on the shipped problems at tol = 1e-2 (the paper's), from the linear
+# initial guess: the figures of the README's study tables (iterations, J evals, ∇J evals, Hessian evals;
+# strong Wolfe line search, the default), the "exact" rows as scripts/compare_line_searches.py reports
+# them. The bands are tight (±10 %, at least ±1 iteration and ±2 evaluations) so that a weakened BFGS
+# update, Newton modification or line-search condition shows up as changed counts, while a last-bit change
+# of the floating-point arithmetic (another BLAS) does not.
+EXPECTED_COUNTS = {  # (problem, line search, method): (nit, nfev, njev, nhev)
+    ("lift", "wolfe", "newton"): (9, 19, 12, 9),
+    ("lift", "wolfe", "bfgs"): (79, 92, 82, 0),
+    ("lift", "wolfe", "hybrid"): (18, 33, 23, 14),
+    ("lift", "exact", "newton"): (9, 105, 10, 9),
+    ("lift", "exact", "bfgs"): (54, 621, 55, 0),
+    ("lift", "exact", "hybrid"): (14, 152, 15, 10),
+    ("talos", "wolfe", "newton"): (12, 31, 14, 12),
+    ("talos", "wolfe", "hybrid"): (49, 57, 51, 5),
+}
+
+
+def assert_counts_in_band(key, r):
+    got = (r.nit, r.nfev, r.njev, r.nhev)
+    for name, value, expected, least in zip(("nit", "nfev", "njev", "nhev"), got, EXPECTED_COUNTS[key], (1, 2, 2, 1)):
+        band = max(least, round(0.1 * expected))
+        assert abs(value - expected) <= band, f"{key}: {name} = {value}, expected {expected} ± {band} (all: {got})"
+
+
+@pytest.mark.parametrize("method", CONVERGING)
+def test_iteration_and_evaluation_counts_on_the_lifting_problem(solved, method):
+    _, r = solved[method]
+    assert r.success
+    assert_counts_in_band(("lift", "wolfe", method), r)
+
+
+@pytest.mark.parametrize("method", CONVERGING)
+def test_iteration_and_evaluation_counts_with_the_exact_line_search(method):
+    r = solve(lift(), method, tol=TOL, line_search="exact")
+    assert r.success, r.message
+    assert_counts_in_band(("lift", "exact", method), r)
+
+
+@pytest.fixture(scope="module")
+def talos_problem():
+    from motionopt import load_problem
+
+    return load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+
+
+@pytest.mark.parametrize("method", ["newton", "hybrid"])
+def test_iteration_and_evaluation_counts_on_the_7_dof_problem(talos_problem, method):
+    r = solve(talos_problem, method, tol=TOL)
+    assert r.success, r.message
+    assert_counts_in_band(("talos", "wolfe", method), r)
+    # both reach the same minimum (README: J = 8.290051)
+    assert r.fun == pytest.approx(8.290051, abs=1e-5)
+
+
+def test_newton_modifies_while_indefinite_then_takes_full_steps(solved):
+    """README: the lifting Hessian is indefinite in iterations 1–4 and the modification handles it;
+    near the minimum the pure Newton step (α = 1, unmodified) converges quadratically."""
+    _, r = solved["newton"]
+    h = r.history
+    assert h["hessian_modified"][1:5] == [True] * 4
+    assert not any(h["hessian_modified"][5:])
+    assert h["step"][-3:] == [1.0, 1.0, 1.0]
+    g = np.array(h["grad_norm"])
+    # quadratic convergence over the last steps: ‖g_{k+1}‖ ≤ C ‖g_k‖² with one C for all of them
+    # (README: 22 → 0.42 → 4.9e-3), i.e. far faster than linear
+    assert g[-1] / g[-2] < 0.05 and g[-2] / g[-3] < 0.05
+    assert g[-1] <= 0.1 * g[-2] ** 2 and g[-2] <= 0.1 * g[-3] ** 2
+
+
+def test_hybrid_switches_at_the_documented_ratio(solved):
+    """BFGS until ‖g‖ ≤ 1e-2·‖g₀‖, then Newton (and never back)."""
+    _, r = solved["hybrid"]
+    h = r.history
+    g0 = h["grad_norm"][0]
+    first_newton = h["method"].index("newton")
+    assert h["method"][first_newton:] == ["newton"] * (len(h["method"]) - first_newton)
+    # the switch happens at the first iterate (the one before the first Newton step) with ‖g‖ ≤ 1e-2 ‖g₀‖
+    assert h["grad_norm"][first_newton - 1] <= 1e-2 * g0
+    assert all(gn > 1e-2 * g0 for gn in h["grad_norm"][: first_newton - 1])
+
+
+def test_steepest_descent_progress_after_the_cap(solved):
+    """J after STEEPEST_CAP steepest steps (strong Wolfe, c2 = 0.1): 105.756 today; README: ≈ 103.4 after 1000."""
+    _, r = solved["steepest"]
+    assert r.fun == pytest.approx(105.756, rel=5e-3)
