@@ -23,6 +23,7 @@ from .replay import replay
 from .results import load_result, save_result
 from .robot import Robot, example_robot_names, load_robot
 from .solvers import SolveResult, solve
+from .spec import ProblemSpec, SolverOptions
 from .study import compare
 
 __version__ = "0.1.0"
@@ -30,9 +31,11 @@ __version__ = "0.1.0"
 __all__ = [
     "MotionProblem",
     "MotionoptError",
+    "ProblemSpec",
     "Robot",
     "SecondOrderContraction",
     "SolveResult",
+    "SolverOptions",
     "Trajectory",
     "compare",
     "example_robot_names",

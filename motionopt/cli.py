@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .exceptions import MotionoptError
+from . import __version__, spec
+from .exceptions import MotionoptError, did_you_mean
+from .spec import LINE_SEARCHES, METHODS, STUDY_MAX_ITER, TOL
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
@@ -176,15 +177,19 @@ def _sigterm_as_interrupt() -> None:
 
 # --------------------------------------------------------------------------- commands
 def _problem_from_args(args):
-    from .problem_file import problem_from_dict, read_problem_file
+    from .problem import MotionProblem
+    from .problem_file import read_problem_file
+    from .spec import ProblemSpec, SolverOptions
 
     if args.problem:
-        spec = read_problem_file(args.problem)
+        table = read_problem_file(args.problem)
+        where = f"problem file {args.problem}"
     else:
         missing = [f"--{n.replace('_', '-')}" for n in ("robot", "q0", "qf") if getattr(args, n) is None]
         if missing:
             raise MotionoptError(f"give a problem file, or {', '.join(missing)} (see motionopt optimize --help)")
-        spec = {"robot": args.robot, "tf": 1.0}
+        table = {"robot": args.robot, "tf": 1.0}
+        where = "command line"
     overrides = {
         "robot": args.robot,
         "q0": _vector_arg(args.q0),
@@ -198,12 +203,21 @@ def _problem_from_args(args):
         "lock": _locks(args.lock),
         "hessian": args.hessian,
     }
-    spec.update({k: v for k, v in overrides.items() if v is not None})
+    table.update({k: v for k, v in overrides.items() if v is not None})
     if args.fixed_base:
-        spec["fixed_base"] = True
+        table["fixed_base"] = True
     if args.allow_outside_limits:
-        spec["allow_outside_limits"] = True
-    return problem_from_dict(spec), spec.get("solver", {})
+        table["allow_outside_limits"] = True
+    spec = ProblemSpec.from_dict(table, where=where)
+    # the solver options are checked before anything is loaded or printed
+    options = SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")
+    options = options.replace(
+        method=getattr(args, "method", None),
+        tol=args.tol,
+        max_iter=getattr(args, "max_iter", None),
+        line_search=args.line_search,
+    )
+    return MotionProblem.from_spec(spec), options
 
 
 def _optimize(args) -> int:
@@ -213,11 +227,7 @@ def _optimize(args) -> int:
     out = _check_output(args.output, ".json", "result file", [args.problem, args.init])
     plot = _check_output(args.plot, ".png", "plot", [args.problem])
     html = _check_output(args.html, ".html", "HTML replay", [args.problem])
-    problem, solver_opts = _problem_from_args(args)
-    method = args.method or solver_opts.get("method", "newton")
-    tol = args.tol if args.tol is not None else solver_opts.get("tol", 1e-2)
-    max_iter = args.max_iter if args.max_iter is not None else solver_opts.get("max_iter")
-    line_search = args.line_search or solver_opts.get("line_search")
+    problem, options = _problem_from_args(args)
     x0 = None
     if args.init:
         warm = load_result(args.init, robot=problem.robot)
@@ -232,7 +242,7 @@ def _optimize(args) -> int:
         print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
     progress = _Progress(args.quiet)
     progress.header()
-    result = solve(problem, method, tol=tol, max_iter=max_iter, line_search=line_search, x0=x0, callback=progress)
+    result = solve(problem, options, x0=x0, callback=progress)
     _write_outputs(result, out, plot, html, args.view, args.quiet, progress)
     if result.interrupted:
         return EXIT_INTERRUPTED
@@ -294,7 +304,6 @@ class _DeferredInterrupts:
 
 def _compare(args) -> int:
     from .plots import plot_convergence, plot_motion
-    from .problem_file import load_problem
     from .results import save_result
     from .study import compare, describe_minimum, format_table
 
@@ -312,14 +321,21 @@ def _compare(args) -> int:
         why = _unwritable(outdir)
         if why is not None:
             raise MotionoptError(f"--out-dir {outdir} is not writable ({why})")
-    problem = load_problem(args.problem)
-    methods = args.methods or ["newton", "bfgs", "steepest", "hybrid"]
+    from .problem import MotionProblem
+    from .problem_file import read_spec
+
+    spec, options = read_spec(args.problem)
+    options = options.replace(tol=args.tol, line_search=args.line_search)
+    methods = args.methods or list(METHODS)
     for m in methods:
-        if m not in ("newton", "bfgs", "steepest", "hybrid"):
-            raise MotionoptError(f"unknown method {m!r}; choose among newton, bfgs, steepest, hybrid")
-    caps = {"steepest": args.steepest_max_iter} if args.steepest_max_iter else {}
-    if args.max_iter:
+        if m not in METHODS:
+            raise MotionoptError(
+                f"--methods: unknown method {m!r}{did_you_mean(m, METHODS)} (choose among {', '.join(METHODS)})"
+            )
+    caps = {"steepest": args.steepest_max_iter} if args.steepest_max_iter is not None else {}
+    if args.max_iter is not None:
         caps = dict.fromkeys(methods, args.max_iter)
+    problem = MotionProblem.from_spec(spec)
     print(f"{problem}; J at the linear initial guess = {problem.cost(problem.initial_guess()):.6f}")
     progress = {m: _Progress(args.quiet, prefix=f"{m:>9} ") for m in methods}
 
@@ -330,7 +346,7 @@ def _compare(args) -> int:
         if info["iteration"] == 0:
             progress[method].last = time.perf_counter()
 
-    results = compare(problem, methods, tol=args.tol, max_iter=caps, line_search=args.line_search, callback=callback)
+    results = compare(problem, methods, options, max_iter=caps, callback=callback)
     from .io_utils import atomic_write_text
 
     # The runs are over: a (further) Ctrl-C or SIGTERM, or a closed stdout, must not stop the results
@@ -339,7 +355,7 @@ def _compare(args) -> int:
         interrupted = any(r.interrupted for r in results.values())
         table = format_table(results)
         minima = "\n".join(
-            f"- {m}: {describe_minimum(r)} (mid-motion excursion from the line, rad)" for m, r in results.items()
+            f"- {m}: {describe_minimum(r)} (mid-motion excursion from the line)" for m, r in results.items()
         )
         outdir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(outdir / "table.md", table + "\n\n" + minima + "\n")
@@ -351,7 +367,7 @@ def _compare(args) -> int:
         print(table)
         print(minima)
     if not interrupted:
-        title = f"{problem.robot.name}: tol = {args.tol:g}"
+        title = f"{problem.robot.name}: tol = {options.tol:g}"
         plot_convergence(results, outdir / "figure1_convergence.png", title=title)
         plot_motion(results, outdir / "figure2_motion.png", title=title)
         if args.html:
@@ -416,11 +432,13 @@ def _add_problem_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--robot", help="URDF path or example-robot-data name")
     g.add_argument("--q0", type=_numbers, nargs="+", metavar="Q", help="start configuration [rad] (or 'neutral')")
     g.add_argument("--qf", type=_numbers, nargs="+", metavar="Q", help="goal configuration [rad] (or 'neutral')")
-    g.add_argument("--tf", type=float, help="duration [s] (default 1)")
-    g.add_argument("--control-points", type=int, help="B-spline control points per joint (default 9)")
-    g.add_argument("--degree", type=int, help="B-spline degree (default 3)")
+    g.add_argument("--tf", type=float, help=f"duration [s] (default {spec.TF:g})")
+    g.add_argument(
+        "--control-points", type=int, help=f"B-spline control points per joint (default {spec.CONTROL_POINTS})"
+    )
+    g.add_argument("--degree", type=int, help=f"B-spline degree (default {spec.DEGREE})")
     g.add_argument("--boundary", choices=["rest", "position"], help="rest-to-rest (default) or positions only")
-    g.add_argument("--quadrature", type=int, help="Gauss-Legendre nodes per knot span (default 10)")
+    g.add_argument("--quadrature", type=int, help=f"Gauss-Legendre nodes per knot span (default {spec.QUADRATURE})")
     g.add_argument("--weights", type=_numbers, nargs="+", metavar="W", help="torque weights, diagonal of W")
     g.add_argument("--lock", action="append", metavar="JOINT=VALUE", help="fix a joint (repeatable)")
     g.add_argument("--fixed-base", action="store_true", help="drop a floating root joint")
@@ -440,12 +458,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("optimize", help="optimize one motion", description="Optimize one motion and write the result.")
     p.add_argument("problem", nargs="?", help="problem file (TOML); see robots/two_link_lift.toml")
+    p.add_argument("--method", choices=METHODS, help=f"default: the file's, else {spec.METHOD}")
+    p.add_argument("--tol", type=float, help=f"stop when |grad J| < tol (default: the file's, else {TOL:g})")
     p.add_argument(
-        "--method", choices=["newton", "bfgs", "steepest", "hybrid"], help="default: the file's, else newton"
+        "--max-iter",
+        type=int,
+        help="iteration cap (default: the file's, else per method: "
+        + ", ".join(f"{m} {n}" for m, n in spec.DEFAULT_MAX_ITER.items())
+        + ")",
     )
-    p.add_argument("--tol", type=float, help="stop when |grad J| < tol (default 1e-2)")
-    p.add_argument("--max-iter", type=int, help="iteration cap")
-    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (strong Wolfe)")
+    p.add_argument(
+        "--line-search", choices=LINE_SEARCHES, help=f"default: the file's, else {spec.LINE_SEARCH} (strong Wolfe)"
+    )
     p.add_argument("--init", metavar="RESULT", help="warm start from an earlier result file")
     p.add_argument("-o", "--output", metavar="RESULT.json", help="write the result (JSON + NPZ trajectory)")
     p.add_argument("--plot", metavar="PNG", help="write trajectories, torques and convergence")
@@ -461,11 +485,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run newton, bfgs, steepest and hybrid from the linear initial guess.",
     )
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument("--tol", type=float, default=1e-2, help="stop when |grad J| < tol (default 1e-2, the paper's)")
+    p.add_argument(
+        "--tol", type=float, help=f"stop when |grad J| < tol (default: the file's, else {TOL:g}, the paper's)"
+    )
     p.add_argument("--methods", nargs="+", metavar="METHOD", help="subset of newton bfgs steepest hybrid")
     p.add_argument("--max-iter", type=int, help="iteration cap for every method")
-    p.add_argument("--steepest-max-iter", type=int, default=1000, help="cap for steepest descent (default 1000)")
-    p.add_argument("--line-search", choices=["exact", "wolfe"], help="default: wolfe (strong Wolfe)")
+    p.add_argument(
+        "--steepest-max-iter", type=int, help=f"cap for steepest descent (default {STUDY_MAX_ITER['steepest']})"
+    )
+    p.add_argument(
+        "--line-search", choices=LINE_SEARCHES, help=f"default: the file's, else {spec.LINE_SEARCH} (strong Wolfe)"
+    )
     p.add_argument("--out-dir", default="out", help="where the table, results and figures go (default ./out)")
     p.add_argument("--html", action="store_true", help="also write replay.html of the lowest-J motion")
     p.add_argument("--quiet", action="store_true", help="no iteration log")

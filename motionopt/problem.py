@@ -11,18 +11,23 @@ assembled span by span.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .dynamics import DynamicsEvaluation, rnea
+from . import pickling
+from .dynamics import rnea
+from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
-from .robot import Robot
+from .robot import Robot, load_robot
+from .spec import BOUNDARIES, CONTROL_POINTS, DEGREE, HESSIAN, HESSIANS, INITIAL, QUADRATURE, TF, ProblemSpec
 from .spline import SplineBasis
 
-__all__ = ["MotionProblem", "Trajectory"]
+__all__ = ["MotionProblem", "ProblemEvaluation", "Trajectory"]
 
-BOUNDARIES = ("rest", "position")
+pickling.register()
 
 
 @dataclass
@@ -37,10 +42,14 @@ class Trajectory:
 
 
 def _vector(name: str, value, n: int) -> np.ndarray:
+    if isinstance(value, (list, tuple)) and any(isinstance(v, bool) or not np.isscalar(v) for v in value):
+        raise MotionoptError(f"{name} must be a list of {n} numbers, got {list(value)!r}")
     try:
         x = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise MotionoptError(f"{name} must be a list of {n} numbers, got {value!r}") from None
+        raise MotionoptError(
+            f"{name} must be a list of {n} numbers, got {list(value) if isinstance(value, tuple) else value!r}"
+        ) from None
     if x.ndim == 0:
         x = np.full(n, float(x)) if name == "weights" else x.reshape(1)
     if x.ndim != 1:
@@ -52,13 +61,13 @@ def _vector(name: str, value, n: int) -> np.ndarray:
     return x
 
 
-def _integer(name: str, value, minimum: int, maximum: int) -> int:
+def _integer(name: str, value, minimum: int | None, maximum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
             raise MotionoptError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
+    if minimum is not None and value < minimum:
         raise MotionoptError(f"{name} must be at least {minimum}, got {value}")
     if value > maximum:
         raise MotionoptError(f"{name} = {value} is unreasonably large (at most {maximum})")
@@ -91,15 +100,15 @@ class MotionProblem:
         q0,
         qf,
         *,
-        tf: float = 1.0,
-        control_points: int = 9,
-        degree: int = 3,
-        boundary: str = "rest",
-        quadrature: int = 10,
+        tf: float = TF,
+        control_points: int = CONTROL_POINTS,
+        degree: int = DEGREE,
+        boundary: str = BOUNDARIES[0],
+        quadrature: int = QUADRATURE,
         weights=None,
-        initial="linear",
+        initial=INITIAL,
         allow_outside_limits: bool = False,
-        hessian: str = "exact",
+        hessian: str = HESSIAN,
     ) -> None:
         n = robot.nv
         self.robot = robot
@@ -128,7 +137,7 @@ class MotionProblem:
         self.boundary = boundary
         fixed_each_end = 2 if boundary == "rest" else 1
         need = max(self.degree + 1, 2 * fixed_each_end + 1)
-        self.m = _integer("control_points", control_points, 1, 1000)
+        self.m = _integer("control_points", control_points, None, 1000)
         if self.m < need:
             raise MotionoptError(
                 f"control_points = {self.m} is too few: degree {self.degree} with boundary {boundary!r} needs at "
@@ -138,7 +147,12 @@ class MotionProblem:
         self.weights = np.ones(n) if weights is None else _vector("weights", weights, n)
         if np.any(self.weights < 0):
             raise MotionoptError(f"weights must be non-negative, got {self.weights.tolist()}")
-        if hessian not in ("exact", "gauss-newton"):
+        if np.all(self.weights == 0):
+            raise MotionoptError(
+                f"weights are all zero ({self.weights.tolist()}): J would be 0 for every motion; give at least one "
+                "positive weight"
+            )
+        if hessian not in HESSIANS:
             raise MotionoptError(f"hessian must be 'exact' or 'gauss-newton', got {hessian!r}")
         self.hessian_kind = hessian
         self.allow_outside_limits = bool(allow_outside_limits)
@@ -157,9 +171,6 @@ class MotionProblem:
                 f"the initial trajectory's velocities or accelerations overflow: tf = {self.tf:g} s is too short "
                 "for this motion (or q0 / qf are too large)"
             )
-        self.nfev = self.ngev = self.nhev = 0
-        self._cache_key: bytes | None = None
-        self._cache: dict = {}
 
     # ---- decision vector ↔ control points -------------------------------------------------
     @property
@@ -215,90 +226,27 @@ class MotionProblem:
         b = self.basis
         return b.B @ P, b.dB @ P, b.ddB @ P
 
-    def _lookup(self, x: np.ndarray) -> dict:
-        key = np.asarray(x, dtype=float).tobytes()
-        if key != self._cache_key:
-            self._cache_key, self._cache = key, {"states": self._states(x)}
-        return self._cache
-
-    def _dynamics(self, x: np.ndarray) -> DynamicsEvaluation | None:
-        """The dynamics at the nodes of x, or ``None`` where the trajectory itself overflows
-        (an absurd trial step): J is then +∞ and its derivatives NaN, which the solvers reject."""
-        c = self._lookup(x)
-        if "dynamics" not in c:
-            finite = all(np.all(np.isfinite(s)) for s in c["states"])
-            c["dynamics"] = DynamicsEvaluation(self.robot, *c["states"]) if finite else None
-        return c["dynamics"]
-
-    def _lam(self, tau: np.ndarray) -> np.ndarray:
-        """λ_k = w_k W τ_k ``(N, nv)``: the weights of eq. (13) and of eq. (14)'s second term."""
-        return self.basis.node_weights[:, None] * self.weights * tau
+    def evaluate(self, x: np.ndarray) -> ProblemEvaluation:
+        """Everything at one x, computed on demand and shared: the states at the nodes, the
+        dynamics, J, ∇J and ∇²J (a fresh object each call; nothing is kept on the problem)."""
+        return ProblemEvaluation(self, x)
 
     def cost(self, x: np.ndarray) -> float:
-        """J(x) [N²·m²·s]."""
-        self.nfev += 1
-        dyn = self._dynamics(x)
-        if dyn is None:
-            return np.inf
-        tau = dyn.tau
-        return float(0.5 * np.einsum("k,ki,ki->", self.basis.node_weights, tau * self.weights, tau))
+        """J(x) [N²·m²·s]; +∞ where the trajectory itself overflows."""
+        return self.evaluate(x).cost
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """∂J/∂x ``(size,)``, eq. (13): ∫ τᵀ W ∂τ/∂P dt through B, Ḃ, B̈."""
-        self.ngev += 1
-        dyn = self._dynamics(x)
-        if dyn is None:
-            return np.full(self.size, np.nan)
-        tau, dtau = dyn.tau, dyn.dtau
-        n = self.nv
-        G = np.einsum("ki,kij->kj", self._lam(tau), dtau)  # (N, 3n): τᵀW ∂τ/∂(q, v, a)
-        b = self.basis
-        gP = b.B.T @ G[:, :n] + b.dB.T @ G[:, n : 2 * n] + b.ddB.T @ G[:, 2 * n :]
-        return gP[self.free].ravel()
+        """∂J/∂x ``(size,)``, eq. (13); NaN where the trajectory overflows."""
+        return self.evaluate(x).gradient
 
     def cost_and_gradient(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """(J, ∂J/∂x) sharing one pass (scipy's ``jac=True``)."""
-        return self.cost(x), self.gradient(x)
+        e = self.evaluate(x)
+        return e.cost, e.gradient
 
     def hessian(self, x: np.ndarray) -> np.ndarray:
-        """∂²J/∂x² ``(size, size)``, eq. (14), assembled from span blocks.
-
-        With ``hessian="gauss-newton"`` only the first term ∫ ∂τᵀ/∂P W ∂τ/∂P dt (positive
-        semidefinite) is used.
-        """
-        self.nhev += 1
-        dyn = self._dynamics(x)
-        if dyn is None:
-            return np.full((self.size, self.size), np.nan)
-        n, d = self.nv, self.degree
-        b = self.basis
-        spans, Q = b.spans, b.quadrature
-        beta = b.local  # (3, N, d+1): B, Ḃ, B̈ on the active control points
-        dtau = dyn.dtau
-        # ∂τ/∂P on the active points: T[k, i, c, j] = Σ_x ∂τ_i/∂x_j β_x[k, c]
-        dx = dtau.reshape(-1, n, 3, n)
-        T = np.einsum("kixj,xkc->kicj", dx, beta).reshape(spans, Q * n, (d + 1) * n)
-        TW = T * (b.node_weights.reshape(spans, Q, 1) * self.weights).reshape(spans, Q * n, 1)
-        H_span = np.swapaxes(TW, 1, 2) @ T  # first term of eq. (14), (spans, (d+1)n, (d+1)n)
-        if self.hessian_kind == "exact":
-            s = dyn.contraction(self._lam(dyn.tau))
-            z = np.zeros_like(s.qq)
-            # Σ_i λ_i ∂²τ_i/∂x∂y for x, y ∈ (q, v, a); blocks [x][y][k, j, l]
-            blocks = np.array(
-                [
-                    [s.qq, s.qv, np.swapaxes(s.aq, 1, 2)],
-                    [np.swapaxes(s.qv, 1, 2), s.vv, z],
-                    [s.aq, z, z],
-                ]
-            )  # (3, 3, N, n, n)
-            second = np.einsum("xkc,ykd,xykjl->kcjdl", beta, beta, blocks, optimize=True)
-            H_span += second.reshape(spans, Q, (d + 1) * n, (d + 1) * n).sum(axis=1)
-        H = np.zeros((self.m * n, self.m * n))
-        w = (d + 1) * n
-        for s_idx in range(spans):
-            H[s_idx * n : s_idx * n + w, s_idx * n : s_idx * n + w] += H_span[s_idx]
-        idx = (self.free[:, None] * n + np.arange(n)).ravel()
-        return H[np.ix_(idx, idx)]
+        """∂²J/∂x² ``(size, size)``, eq. (14) (its first term only with ``hessian="gauss-newton"``)."""
+        return self.evaluate(x).hessian
 
     # ---- sampling -----------------------------------------------------------------------
     def sample(self, x: np.ndarray, t: np.ndarray | int = 200) -> Trajectory:
@@ -325,29 +273,63 @@ class MotionProblem:
         j = int(np.argmax(excess))
         return (float(excess[j]), r.joint_names[j]) if excess[j] > 1e-9 else (0.0, None)
 
-    def spec(self) -> dict:
-        """Everything needed to rebuild this problem (see :func:`motionopt.problem_file.problem_from_dict`)."""
+    # ---- specs --------------------------------------------------------------------------
+    @classmethod
+    def from_spec(cls, spec: ProblemSpec, robot: Robot | None = None) -> MotionProblem:
+        """Build the problem of ``spec``; ``robot`` may be passed to reuse a loaded one (it must
+        be the robot the spec names, with its lock and base)."""
+        if robot is None:
+            source = spec.robot
+            if spec.base_dir is not None and not Path(source).is_absolute():
+                beside = Path(spec.base_dir) / source
+                if beside.exists() or source.lower().endswith((".urdf", ".xml")) or os.sep in source:
+                    source = str(beside)
+            robot = load_robot(source, lock=dict(spec.lock) or None, fixed_base=spec.fixed_base)
+        initial = spec.initial
+        if not isinstance(initial, str):
+            try:
+                initial = np.array(initial, dtype=float)
+            except (TypeError, ValueError):
+                raise MotionoptError('initial must be "linear" or a list of equal-length lists of numbers') from None
+        return cls(
+            robot,
+            robot.neutral() if spec.q0 == "neutral" else spec.q0,
+            robot.neutral() if spec.qf == "neutral" else spec.qf,
+            tf=spec.tf,
+            control_points=spec.control_points,
+            degree=spec.degree,
+            boundary=spec.boundary,
+            quadrature=spec.quadrature,
+            weights=spec.weights,
+            initial=initial,
+            allow_outside_limits=spec.allow_outside_limits,
+            hessian=spec.hessian,
+        )
+
+    def to_spec(self) -> ProblemSpec:
+        """The spec that rebuilds this problem (:meth:`from_spec`), with numbers for q0 / qf."""
         r = self.robot
-        out = {
-            "robot": r.source,
-            "q0": self.q0.tolist(),
-            "qf": self.qf.tolist(),
-            "tf": self.tf,
-            "control_points": self.m,
-            "degree": self.degree,
-            "boundary": self.boundary,
-            "quadrature": self.quadrature,
-            "weights": self.weights.tolist(),
-            "hessian": self.hessian_kind,
-            "allow_outside_limits": self.allow_outside_limits,
-        }
-        if r.locked:
-            out["lock"] = dict(r.locked)
-        if r.fixed_base:
-            out["fixed_base"] = True
-        if not np.array_equal(self._initial, self._initial_points("linear")):
-            out["initial"] = self._initial.tolist()
-        return out
+        linear = np.array_equal(self._initial, self._initial_points("linear"))
+        return ProblemSpec(
+            robot=r.source,
+            q0=tuple(self.q0.tolist()),
+            qf=tuple(self.qf.tolist()),
+            tf=self.tf,
+            control_points=self.m,
+            degree=self.degree,
+            boundary=self.boundary,
+            quadrature=self.quadrature,
+            weights=tuple(self.weights.tolist()),
+            initial="linear" if linear else tuple(map(tuple, self._initial.tolist())),
+            lock=dict(r.locked),
+            fixed_base=bool(r.fixed_base),
+            allow_outside_limits=self.allow_outside_limits,
+            hessian=self.hessian_kind,
+        )
+
+    def spec(self) -> dict:
+        """``to_spec().to_dict()``: the problem table of a result file."""
+        return self.to_spec().to_dict()
 
     def __repr__(self) -> str:
         return (

@@ -8,39 +8,44 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .problem import MotionProblem
-from .problem_file import problem_from_dict
-from .solvers import METHODS, SolveResult, solve
+from .solvers import SolveResult, solve
+from .spec import METHODS, STUDY_MAX_ITER, SolverOptions
 
-__all__ = ["compare", "describe_minimum", "format_table"]
+__all__ = ["compare", "describe_minimum", "format_table", "joint_units"]
 
 
 def compare(
     problem: MotionProblem,
     methods: Sequence[str] = METHODS,
+    options: SolverOptions | None = None,
     *,
-    tol: float = 1e-2,
+    tol: float | None = None,
     max_iter: dict[str, int] | None = None,
     line_search: str | None = None,
     callback: Callable[[str, dict], None] | None = None,
 ) -> dict[str, SolveResult]:
-    """Run ``methods`` on fresh copies of ``problem`` (so evaluation counts are per method).
+    """Run ``methods`` on ``problem``, each from its initial guess with the same options.
 
-    ``max_iter`` maps a method to its cap (solver defaults otherwise). A run that is
-    interrupted (Ctrl-C) ends the comparison; the results so far are returned, the last
+    Args:
+        options: the options every run shares (its ``method`` is replaced by each of
+            ``methods``); default ``SolverOptions()``. ``tol`` and ``line_search`` override it.
+        max_iter: method → iteration cap, for the methods it names; the others take
+            ``options.max_iter`` if set, else the study's caps (:data:`~motionopt.spec.STUDY_MAX_ITER`:
+            1000 for steepest descent), else the method's default.
+        callback: called as ``callback(method, info)`` after every iteration.
+
+    The problem holds no solve state, so every run counts its own evaluations. A run that
+    is interrupted (Ctrl-C) ends the comparison; the results so far are returned, the last
     one marked ``interrupted``.
     """
+    options = (options or SolverOptions()).replace(tol=tol, line_search=line_search)
     results: dict[str, SolveResult] = {}
     for method in methods:
-        fresh = problem_from_dict(problem.spec(), robot=problem.robot)
+        cap = (max_iter or {}).get(method)
+        if cap is None:
+            cap = options.max_iter if options.max_iter is not None else STUDY_MAX_ITER.get(method)
         cb = None if callback is None else (lambda info, m=method: callback(m, info))
-        res = solve(
-            fresh,
-            method,
-            tol=tol,
-            max_iter=(max_iter or {}).get(method),
-            line_search=line_search,
-            callback=cb,
-        )
+        res = solve(problem, options.replace(method=method, max_iter=cap), callback=cb)
         results[method] = res
         if res.interrupted:
             break
@@ -53,7 +58,15 @@ def describe_minimum(result: SolveResult) -> str:
     p = result.problem
     mid = p.sample(result.x, np.array([0.5 * p.tf])).q[0]
     line = 0.5 * (p.q0 + p.qf)
-    return " ".join(f"{d:+.2f}" for d in mid - line)
+    units = joint_units(p.robot)
+    return " ".join(f"{d:+.2f} {u}" for d, u in zip(mid - line, units))
+
+
+def joint_units(robot) -> list[str]:
+    """``"rad"`` for a revolute (or continuous) joint, ``"m"`` for a prismatic one."""
+    kinds = [robot.model.joints[k + 1].shortname() for k in range(robot.nv)]
+    prismatic = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+    return ["m" if kind in prismatic else "rad" for kind in kinds]
 
 
 def format_table(results: dict[str, SolveResult]) -> str:

@@ -85,13 +85,12 @@ def measure(robot: motionopt.Robot, m: int, repeats: int, rng: np.random.Generat
     x0 = problem.initial_guess()
 
     def fresh():
-        problem._cache_key = None
         return x0 + 1e-7 * rng.standard_normal(x0.size)
 
     def evaluate(x):
-        problem.cost(x)
-        g = problem.gradient(x)
-        return problem.hessian(x), g
+        e = problem.evaluate(x)  # J, ∇J and ∇²J at one x share the dynamics
+        e.cost  # noqa: B018
+        return e.hessian, e.gradient
 
     H, g = evaluate(fresh())  # warm-up (einsum paths, constants)
     modified = bool(step(H, g)[1])

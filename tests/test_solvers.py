@@ -20,6 +20,7 @@ import scipy.optimize
 from helpers import lift
 
 from motionopt import MotionoptError, solve
+from motionopt.solvers.objective import Objective
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL = 1e-2
@@ -29,14 +30,24 @@ STEEPEST_CAP = 300
 @pytest.fixture(scope="module")
 def solved():
     """method → (problem, result), each on its own fresh problem, default line search.
-    The problem's evaluation counters right after the solve are kept in COUNTS (tests
-    evaluate the problem again afterwards)."""
+    The calls the run made to J, ∇J and ∇²J, counted by wrapping the Objective's methods,
+    are kept in COUNTS."""
     out = {}
     for method in ("newton", "bfgs", "hybrid", "steepest"):
         p = lift()
         cap = STEEPEST_CAP if method == "steepest" else None
-        out[method] = (p, solve(p, method, tol=TOL, max_iter=cap))
-        COUNTS[method] = (p.nfev, p.ngev, p.nhev)
+        calls = {"cost": 0, "gradient": 0, "hessian": 0}
+        with pytest.MonkeyPatch.context() as mp:
+            for name in calls:
+                original = getattr(Objective, name)
+
+                def counted(self, x, _name=name, _original=original):
+                    calls[_name] += 1
+                    return _original(self, x)
+
+                mp.setattr(Objective, name, counted)
+            out[method] = (p, solve(p, method, tol=TOL, max_iter=cap))
+        COUNTS[method] = (calls["cost"], calls["gradient"], calls["hessian"])
     return out
 
 
@@ -222,7 +233,7 @@ def test_evaluation_counts(solved, method):
     _, r = solved[method]
     # every J evaluation and gradient evaluation is counted, at least one per iterate
     assert r.nfev >= r.nit + 1 and r.njev >= r.nit + 1
-    # the result counts are the problem's counters right after the solve (fresh problem per method)
+    # the result counts are the calls the run made (counted independently by wrapping the methods)
     assert (r.nfev, r.njev, r.nhev) == COUNTS[method]
     if method in ("bfgs", "steepest"):
         assert r.nhev == 0
@@ -234,15 +245,17 @@ def test_evaluation_counts(solved, method):
         assert r.history["method"][1] == "bfgs"
 
 
-def test_evaluation_counts_match_a_fresh_problem():
+def test_the_problem_holds_no_solve_state():
+    """Counts and the cache belong to the run: the same problem solved again, after other
+    solves and evaluations in between, gives the same iterates and the same counts."""
     p = lift()
     r = solve(p, "bfgs", tol=TOL)
-    assert (r.nfev, r.njev, r.nhev) == (p.nfev, p.ngev, p.nhev)
-    # counts are per run: a second run on the same problem reports only its own evaluations
-    before = (p.nfev, p.ngev, p.nhev)
-    r2 = solve(p, "newton", tol=TOL)
-    assert (r2.nfev, r2.njev, r2.nhev) == (p.nfev - before[0], p.ngev - before[1], p.nhev - before[2])
-    assert r2.nhev > 0
+    solve(p, "newton", tol=TOL)
+    p.cost(p.initial_guess() + 0.1)
+    again = solve(p, "bfgs", tol=TOL)
+    assert (again.nfev, again.njev, again.nhev, again.nit) == (r.nfev, r.njev, r.nhev, r.nit)
+    np.testing.assert_array_equal(again.x, r.x)
+    assert not any(k in vars(p) for k in ("nfev", "ngev", "njev", "nhev", "_cache", "_cache_key"))
 
 
 @pytest.mark.parametrize("method", CONVERGING)

@@ -1,0 +1,74 @@
+"""The result of a solve, shaped like scipy's ``OptimizeResult``, and its status codes.
+
+| status | name | message |
+|---|---|---|
+| 0 | ``CONVERGED`` | converged: ‖g‖ < tol |
+| 1 | ``MAX_ITER`` | stopped at max_iter with ‖g‖ ≥ tol |
+| 2 | ``LINE_SEARCH_FAILED`` | the line search could not decrease J; the best iterate is returned |
+| 3 | ``NOT_FINITE`` | J, its gradient or the Hessian is not finite; stopped at the last finite iterate |
+| 4 | ``INTERRUPTED`` | Ctrl-C or SIGTERM; the best iterate so far is returned |
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+from ..resultfile import save_result
+
+__all__ = [
+    "CONVERGED",
+    "INTERRUPTED",
+    "LINE_SEARCH_FAILED",
+    "MAX_ITER",
+    "MESSAGES",
+    "NOT_FINITE",
+    "SolveResult",
+    "status_message",
+]
+
+CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE, INTERRUPTED = 0, 1, 2, 3, 4
+
+# status → message template (the fields are filled in by status_message)
+MESSAGES: dict[int, str] = {
+    CONVERGED: "converged: ‖g‖ = {gnorm:.3g} < tol = {tol:g}",
+    MAX_ITER: "stopped at max_iter = {max_iter} with ‖g‖ = {gnorm:.3g} ≥ tol = {tol:g}",
+    LINE_SEARCH_FAILED: (
+        "the line search could not decrease J at iteration {it} (‖g‖ = {gnorm:.3g}); the best iterate is returned"
+    ),
+    NOT_FINITE: "{quantity} is not finite at {where}",
+    INTERRUPTED: "interrupted; the best iterate so far is returned",
+}
+
+
+def status_message(status: int, **fields) -> str:
+    """The message of ``status`` with its fields (see :data:`MESSAGES`)."""
+    return MESSAGES[status].format(**fields)
+
+
+class SolveResult(OptimizeResult):
+    """Result of :func:`motionopt.solve`.
+
+    Attributes (scipy's): ``x, fun, jac, success, status, message, nit, nfev, njev, nhev``.
+    Ours: ``grad_norm`` (‖∇J‖ at x), ``method``, ``line_search``, ``tol``, ``options``
+    (the :class:`~motionopt.spec.SolverOptions` of the run), ``time`` [s], ``interrupted``,
+    ``history`` (dict of per-iteration lists, iteration 0 is the start: ``iteration, fun,
+    grad_norm, step, time, method`` and ``hessian_modified``, whether the Newton step of that
+    iteration had to modify an indefinite Hessian), ``problem``; and the method
+    :meth:`control_points` ``(m, nv)``. A result pickles (its robot by what it was loaded from).
+    """
+
+    def control_points(self) -> np.ndarray:
+        """The optimized control points ``(m, nv)``, boundary rows included."""
+        return self.problem.control_points(self.x)
+
+    def sample(self, t=200):
+        """The optimized motion at times t, a :class:`~motionopt.problem.Trajectory`."""
+        return self.problem.sample(self.x, t)
+
+    def save(self, path: str | os.PathLike) -> tuple[Path, Path]:
+        """Write ``path`` (JSON) and the sampled trajectory beside it; see :mod:`motionopt.results`."""
+        return save_result(self, path)

@@ -1,0 +1,300 @@
+"""What a problem is and how to solve it, as plain frozen data: :class:`ProblemSpec` and
+:class:`SolverOptions`, and every default of motionopt, defined once here.
+
+A problem file (TOML), the ``problem`` and ``options`` of a result file (JSON) and the
+command line all go through :meth:`ProblemSpec.from_dict` / :meth:`SolverOptions.from_dict`
+(type and name checks, with did-you-mean) and back through ``to_dict``. A spec holds no
+robot and no arrays; ``dataclasses.replace(spec, tf=2.0)`` makes a variant and
+:meth:`motionopt.MotionProblem.from_spec` builds the problem. Values that need the robot
+(the number of joints, the joint limits) are checked there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+from numbers import Integral, Real
+from types import SimpleNamespace
+from typing import Any
+
+from .exceptions import MotionoptError, did_you_mean
+
+__all__ = [
+    "BOUNDARIES",
+    "DEFAULT_MAX_ITER",
+    "HESSIANS",
+    "LINE_SEARCHES",
+    "METHODS",
+    "NPZ_RATE",
+    "STUDY_MAX_ITER",
+    "ProblemSpec",
+    "SolverOptions",
+]
+
+# ---- choices ---------------------------------------------------------------------------
+METHODS = ("newton", "bfgs", "steepest", "hybrid")
+LINE_SEARCHES = ("exact", "wolfe")
+BOUNDARIES = ("rest", "position")
+HESSIANS = ("exact", "gauss-newton")
+
+# ---- defaults of a problem -------------------------------------------------------------
+TF = 1.0  # [s]
+CONTROL_POINTS = 9  # per joint
+DEGREE = 3
+BOUNDARY = "rest"
+QUADRATURE = 10  # Gauss–Legendre nodes per knot span
+INITIAL = "linear"
+HESSIAN = "exact"
+
+# ---- defaults of a solve ---------------------------------------------------------------
+METHOD = "newton"
+TOL = 1e-2  # the paper's stopping rule ‖∇J‖ < 1e-2
+LINE_SEARCH = "wolfe"
+SWITCH_RATIO = 1e-2  # hybrid: BFGS until ‖g‖ ≤ switch_ratio·‖g₀‖, then Newton
+DEFAULT_MAX_ITER = {"newton": 200, "hybrid": 200, "bfgs": 1000, "steepest": 5000}
+# the paper's study (`motionopt compare`): steepest descent is capped lower, it never converges
+STUDY_MAX_ITER = {"steepest": 1000}
+
+# ---- outputs ---------------------------------------------------------------------------
+NPZ_RATE = 100  # [Hz] sampling rate of the trajectory NPZ beside a result JSON
+NPZ_MAX_SAMPLES = 100_001  # at most (100 Hz up to tf = 1000 s; longer motions more coarsely)
+LOG_EVERY_ITERATION = 10  # the iteration log prints every iteration for the first ten, then ≤ 1 line/s
+
+
+def _type_name(value: Any) -> str:
+    return type(value).__name__
+
+
+def _check_fields(table: Mapping, table_fields: dict, where: str) -> None:
+    if not isinstance(table, Mapping):
+        raise MotionoptError(f"{where}: must be a table of fields, got {_type_name(table)}")
+    for key, value in table.items():
+        if key not in table_fields:
+            raise MotionoptError(f"{where}: unknown field {key!r}{did_you_mean(str(key), table_fields)}")
+        types, what = table_fields[key]
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+            raise MotionoptError(f"{where}: field {key!r} must be {what}, got {_type_name(value)} {value!r}")
+
+
+_NOUNS = {"method": "method", "line_search": "line search", "boundary": "boundary", "hessian": "Hessian kind"}
+
+
+def _choice(where: str, key: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise MotionoptError(
+            f"{where}: field {key!r}: unknown {_NOUNS[key]} {value!r}{did_you_mean(value, choices)} "
+            f"(choose one of {', '.join(choices)})"
+        )
+
+
+def _tuple(value: Any) -> Any:
+    """Lists (nested) as tuples, other values as they are (element checks need the robot)."""
+    return tuple(_tuple(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+# =========================================================================== ProblemSpec
+# field → (accepted types in a file, description); the first four are required in a file
+PROBLEM_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "robot": ((str,), "a URDF path or an example-robot-data name"),
+    "q0": ((list, tuple, str), 'a list of nv numbers [rad or m], or "neutral"'),
+    "qf": ((list, tuple, str), 'a list of nv numbers [rad or m], or "neutral"'),
+    "tf": ((int, float), "a duration in seconds"),
+    "control_points": ((int,), "an integer"),
+    "degree": ((int,), "an integer"),
+    "boundary": ((str,), '"rest" or "position"'),
+    "quadrature": ((int,), "an integer"),
+    "weights": ((list, tuple, int, float), "a list of nv non-negative numbers"),
+    "initial": ((str, list, tuple), '"linear" or a list of control points'),
+    "lock": ((dict,), "a table joint name = value"),
+    "fixed_base": ((bool,), "true or false"),
+    "allow_outside_limits": ((bool,), "true or false"),
+    "hessian": ((str,), '"exact" or "gauss-newton"'),
+    "solver": ((dict,), "a table of solver options"),
+}
+REQUIRED = ("robot", "q0", "qf", "tf")
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """Everything a problem file holds, as immutable plain data.
+
+    Attributes:
+        robot: a URDF path or an example-robot-data name.
+        q0, qf: start and goal configurations ``(nv,)`` [rad or m], or ``"neutral"``.
+        tf: duration [s].
+        control_points: m, B-spline control points per joint.
+        degree: spline degree d.
+        boundary: ``"rest"`` (q and zero velocity fixed at both ends) or ``"position"``.
+        quadrature: Gauss–Legendre nodes per knot span.
+        weights: the diagonal of W ``(nv,)`` (``None``: identity) or one number for all joints.
+        initial: ``"linear"`` or control points ``(m, nv)`` as nested tuples.
+        lock: joints fixed at load time, ``((name, value), ...)`` [rad or m] (a dict is accepted).
+        fixed_base: drop a floating root joint.
+        allow_outside_limits: accept q0 / qf outside the joint limits.
+        hessian: ``"exact"`` (eq. 14) or ``"gauss-newton"`` (its first term).
+        base_dir: the directory a relative ``robot`` path is relative to (a problem file's).
+        source: where the spec was read from (for messages); not part of :meth:`to_dict`.
+    """
+
+    robot: str
+    q0: str | tuple[float, ...]
+    qf: str | tuple[float, ...]
+    tf: float = TF
+    control_points: int = CONTROL_POINTS
+    degree: int = DEGREE
+    boundary: str = BOUNDARY
+    quadrature: int = QUADRATURE
+    weights: tuple[float, ...] | float | None = None
+    initial: str | tuple[tuple[float, ...], ...] = INITIAL
+    lock: tuple[tuple[str, float], ...] = ()
+    fixed_base: bool = False
+    allow_outside_limits: bool = False
+    hessian: str = HESSIAN
+    base_dir: str | None = field(default=None, compare=False)
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        # lists as tuples (hashable, immutable); the element checks need the robot (from_spec)
+        set_ = object.__setattr__
+        for name in ("q0", "qf", "weights", "initial"):
+            set_(self, name, _tuple(getattr(self, name)))
+        lock = self.lock.items() if isinstance(self.lock, Mapping) else (self.lock or ())
+        set_(self, "lock", tuple((k, v) for k, v in lock))
+
+    @classmethod
+    def from_dict(
+        cls, table: Mapping[str, Any], *, where: str = "problem", base_dir: str | None = None, source: str | None = None
+    ) -> ProblemSpec:
+        """Check a problem table (a problem file's, a result file's ``problem``, the command
+        line's) and build the spec. Unknown fields, missing required ones and wrong types
+        raise :class:`MotionoptError` starting with ``where`` and naming the field (with the
+        closest valid name for an unknown one). A ``solver`` table is checked
+        (:meth:`SolverOptions.from_dict`) but not kept: read it with :func:`solver_table`."""
+        _check_fields(table, PROBLEM_FIELDS, where)
+        for key in REQUIRED:
+            if key not in table:
+                raise MotionoptError(f"{where}: required field {key!r} is missing")
+        if not table["robot"].strip():
+            raise MotionoptError(f"{where}: field 'robot' is empty; give a URDF path or an example-robot-data name")
+        SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")
+        kw: dict[str, Any] = {k: v for k, v in table.items() if k != "solver"}
+        if "boundary" in kw:
+            _choice(where, "boundary", kw["boundary"], BOUNDARIES)
+        if "hessian" in kw:
+            _choice(where, "hessian", kw["hessian"], HESSIANS)
+        return cls(**kw, base_dir=base_dir, source=source)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The problem table (lists, not tuples): what a problem file or a result file holds.
+        Optional fields at their default (lock, fixed_base, initial) are left out."""
+        out: dict[str, Any] = {
+            "robot": self.robot,
+            "q0": self.q0 if isinstance(self.q0, str) else list(self.q0),
+            "qf": self.qf if isinstance(self.qf, str) else list(self.qf),
+            "tf": self.tf,
+            "control_points": self.control_points,
+            "degree": self.degree,
+            "boundary": self.boundary,
+            "quadrature": self.quadrature,
+        }
+        if self.weights is not None:
+            out["weights"] = self.weights if isinstance(self.weights, (int, float)) else list(self.weights)
+        out["hessian"] = self.hessian
+        out["allow_outside_limits"] = self.allow_outside_limits
+        if self.lock:
+            out["lock"] = dict(self.lock)
+        if self.fixed_base:
+            out["fixed_base"] = True
+        if not isinstance(self.initial, str):
+            out["initial"] = [list(row) for row in self.initial]
+        return out
+
+
+# =========================================================================== SolverOptions
+SOLVER_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "method": ((str,), "newton, bfgs, steepest or hybrid"),
+    "tol": ((int, float), "a positive number"),
+    "max_iter": ((int,), "a non-negative integer"),
+    "line_search": ((str,), '"exact" or "wolfe"'),
+    "switch_ratio": ((int, float), "a number between 0 and 1"),
+}
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """How to solve: the ``[solver]`` table of a problem file, the options of :func:`motionopt.solve`.
+
+    Attributes:
+        method: ``"newton"`` (modified Newton, exact Hessian), ``"bfgs"``, ``"steepest"`` or
+            ``"hybrid"`` (BFGS until ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then Newton).
+        tol: stop when ‖∇J‖ < tol (the paper's 1e-2).
+        max_iter: iteration cap; ``None`` takes the method's default (:data:`DEFAULT_MAX_ITER`:
+            200 for newton and hybrid, 1000 for bfgs, 5000 for steepest).
+        line_search: ``"wolfe"`` (strong Wolfe) or ``"exact"`` (the paper's argmin α).
+        switch_ratio: the hybrid's switch from BFGS to Newton, in (0, 1).
+
+    Values are checked on construction (:class:`MotionoptError` naming the option).
+    """
+
+    method: str = METHOD
+    tol: float = TOL
+    max_iter: int | None = None
+    line_search: str = LINE_SEARCH
+    switch_ratio: float = SWITCH_RATIO
+
+    def __post_init__(self) -> None:
+        _check_solver_values(self, "solver options")
+        object.__setattr__(self, "tol", float(self.tol))
+        object.__setattr__(self, "switch_ratio", float(self.switch_ratio))
+        if self.max_iter is not None:
+            object.__setattr__(self, "max_iter", int(self.max_iter))
+
+    @property
+    def iteration_cap(self) -> int:
+        """``max_iter``, or the method's default when it is ``None``."""
+        return DEFAULT_MAX_ITER[self.method] if self.max_iter is None else self.max_iter
+
+    @classmethod
+    def from_dict(cls, table: Mapping[str, Any], *, where: str = "solver options") -> SolverOptions:
+        """Check a ``[solver]`` table (names, types, values; did-you-mean for a misspelt name
+        or method) and build the options; messages start with ``where``."""
+        _check_fields(table, SOLVER_FIELDS, where)
+        merged = SolverOptions()
+        merged = SimpleNamespace(**{**asdict(merged), **table})
+        _check_solver_values(merged, where)
+        return cls(**table)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[solver]`` table; ``max_iter`` is left out when it is the method's default (``None``)."""
+        out = asdict(self)
+        if out["max_iter"] is None:
+            del out["max_iter"]
+        return out
+
+    def replace(self, **changes: Any) -> SolverOptions:
+        """A copy with ``changes`` (``None`` values are ignored), checked."""
+        names = {f.name for f in fields(self)}
+        for key in changes:
+            if key not in names:
+                raise MotionoptError(f"unknown solver option {key!r}{did_you_mean(key, names)}")
+        return SolverOptions(**{**asdict(self), **{k: v for k, v in changes.items() if v is not None}})
+
+
+def _check_solver_values(o: Any, where: str) -> None:
+    _choice(where, "method", o.method, METHODS)
+    _choice(where, "line_search", o.line_search, LINE_SEARCHES)
+    tol = o.tol
+    if isinstance(tol, bool) or not isinstance(tol, Real) or not math.isfinite(tol) or tol <= 0:
+        raise MotionoptError(f"{where}: field 'tol' must be a positive number, got {tol!r}")
+    mi = o.max_iter
+    if mi is not None and (isinstance(mi, bool) or not isinstance(mi, Integral) or mi < 0):
+        raise MotionoptError(f"{where}: field 'max_iter' must be a non-negative integer, got {mi!r}")
+    r = o.switch_ratio
+    if isinstance(r, bool) or not isinstance(r, Real) or not 0 < r < 1:
+        raise MotionoptError(f"{where}: field 'switch_ratio' must be a number between 0 and 1, got {r!r}")
+
+
+def solver_table(table: Mapping[str, Any]) -> Mapping[str, Any]:
+    """The ``[solver]`` table of a problem table (empty if there is none)."""
+    return table.get("solver", {})
