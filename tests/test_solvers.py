@@ -41,8 +41,8 @@ def solved():
             for name in calls:
                 original = getattr(Objective, name)
 
-                def counted(self, x, _name=name, _original=original):
-                    calls[_name] += 1
+                def counted(self, x, _name=name, _original=original, _calls=calls):
+                    _calls[_name] += 1
                     return _original(self, x)
 
                 mp.setattr(Objective, name, counted)
