@@ -1,42 +1,39 @@
-"""Robots: a URDF file or an ``example-robot-data`` name → Pinocchio model → the
-constant arrays the recursions of :mod:`motionopt.dynamics` need.
+"""Robots: the data model of a fixed-base robot with 1-dof joints, and the constant
+arrays the recursions of :mod:`motionopt.dynamics` (and compiled kernels) take.
+
+Reading URDF files and ``example-robot-data`` names is :mod:`motionopt.urdf`'s job; this
+module turns the resulting Pinocchio model into a :class:`Robot` whose
+:attr:`Robot.recursion_model` is a :class:`RecursionModel` of plain arrays, built once.
 
 Every supported joint has one degree of freedom, so joint ``k`` (Pinocchio joint
 id ``k + 1``) owns velocity index ``k``; ``q`` here is always the joint angle or
 displacement, shape ``(nv,)``. Continuous (unbounded) joints, which Pinocchio
 stores as ``(cos θ, sin θ)``, are converted by :meth:`Robot.to_pinocchio`.
+Spatial vectors are (linear, angular), as in Pinocchio.
 """
 
 from __future__ import annotations
 
-import contextlib
-import math
+import dataclasses
 import os
-import sys
-import tempfile
-import warnings
-import xml.etree.ElementTree as ET
-from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from .exceptions import MotionoptError, did_you_mean
-from .io_utils import path_exists, read_input_bytes
+from .urdf import example_robot_names, load_model
 
-__all__ = ["Robot", "example_robot_names", "load_robot"]
+__all__ = ["PRISMATIC", "REVOLUTE", "RecursionModel", "Robot", "example_robot_names", "load_robot"]
 
-_REVOLUTE = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2, "JointModelRevoluteUnaligned": None}
-_CONTINUOUS = {
-    "JointModelRUBX": 0,
-    "JointModelRUBY": 1,
-    "JointModelRUBZ": 2,
-    "JointModelRevoluteUnboundedUnaligned": None,
-}
-_PRISMATIC = {"JointModelPX": 0, "JointModelPY": 1, "JointModelPZ": 2, "JointModelPrismaticUnaligned": None}
-_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+REVOLUTE = 0
+"""``RecursionModel.joint_type`` of a revolute joint (continuous joints included)."""
+PRISMATIC = 1
+"""``RecursionModel.joint_type`` of a prismatic joint."""
+
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_CONTINUOUS = {"JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned"}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 _ADVICE = {
     "JointModelFreeFlyer": "a floating base: load it with a fixed base (load_robot(..., fixed_base=True), "
     "or --fixed-base on the command line)",
@@ -45,6 +42,135 @@ _ADVICE = {
     "JointModelPlanar": "a planar joint: replace it in the URDF by two prismatic and one revolute joint, or lock it",
     "JointModelTranslation": "a 3-dof translation joint: replace it by three prismatic joints, or lock it",
 }
+
+
+# RecursionModel array fields: trailing shape after the leading (nv,) axis (None: no leading axis), dtype.
+_FIELDS = {
+    "parents": ((), np.int64),
+    "joint_type": ((), np.int64),
+    "axis": ((3,), np.float64),
+    "placement_rotation": ((3, 3), np.float64),
+    "placement_translation": ((3,), np.float64),
+    "spatial_inertia": ((6, 6), np.float64),
+    "mass": ((), np.float64),
+    "lever": ((3,), np.float64),
+    "rotational_inertia": ((3, 3), np.float64),
+    "armature": ((), np.float64),
+    "gravity": (None, np.float64),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class RecursionModel:
+    """The constant data of the Newton–Euler recursions, as plain C-contiguous arrays.
+
+    Built once per robot by :func:`load_robot` (:meth:`from_pinocchio`); the single input of
+    :mod:`motionopt.dynamics` and of compiled kernels. Joint ``k`` is Pinocchio joint
+    ``k + 1``; joints are in Pinocchio's order, so ``parents[k] < k``. The arrays are
+    read-only. Equality is identity (``eq=False``), so a model can key a cache.
+
+    Attributes:
+        nv: number of joints (= degrees of freedom).
+        parents: ``(nv,)`` int64 parent joint index, ``-1`` for the base.
+        joint_type: ``(nv,)`` int64, :data:`REVOLUTE` (0, continuous joints included: q is the
+            angle) or :data:`PRISMATIC` (1).
+        axis: ``(nv, 3)`` unit joint axis in the joint's own frame (rotation axis, or
+            direction of translation). The joint screw is S_k = (0, axis) for a revolute
+            joint, (axis, 0) for a prismatic one, (linear, angular).
+        placement_rotation: ``(nv, 3, 3)`` and
+        placement_translation: ``(nv, 3)`` [m]: M_k, joint frame k in its parent joint frame
+            at q = 0 (Pinocchio's ``jointPlacements``): ``x_parent = R x_k + p``.
+        spatial_inertia: ``(nv, 6, 6)`` body inertia of joint k's body in joint frame k,
+            (linear, angular) order (``pin.Inertia.matrix()``) [kg, kg·m, kg·m²].
+        mass: ``(nv,)`` [kg].
+        lever: ``(nv, 3)`` center of mass in joint frame k [m].
+        rotational_inertia: ``(nv, 3, 3)`` about the center of mass, axes of frame k [kg·m²].
+        armature: ``(nv,)`` rotor inertia added to the diagonal of M, as ``pinocchio.rnea``
+            does [kg·m² or kg].
+        gravity: ``(6,)`` ``model.gravity`` as a spatial motion (linear, angular) [m/s², rad/s²];
+            the base accelerates by ``-gravity``.
+    """
+
+    nv: int
+    parents: np.ndarray
+    joint_type: np.ndarray
+    axis: np.ndarray
+    placement_rotation: np.ndarray
+    placement_translation: np.ndarray
+    spatial_inertia: np.ndarray
+    mass: np.ndarray
+    lever: np.ndarray
+    rotational_inertia: np.ndarray
+    armature: np.ndarray
+    gravity: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = int(self.nv)
+        object.__setattr__(self, "nv", n)
+        for name, (trailing, dtype) in _FIELDS.items():
+            shape = (6,) if trailing is None else (n, *trailing)
+            x = np.array(getattr(self, name), dtype=dtype, order="C", copy=True)
+            if x.shape != shape:
+                raise ValueError(f"RecursionModel.{name} must have shape {shape}, got {x.shape}")
+            x.flags.writeable = False
+            object.__setattr__(self, name, x)
+        if np.any(self.parents >= np.arange(n)) or np.any(self.parents < -1):
+            raise ValueError("RecursionModel.parents must satisfy -1 <= parents[k] < k")
+        if not np.all(np.isin(self.joint_type, (REVOLUTE, PRISMATIC))):
+            raise ValueError("RecursionModel.joint_type must be 0 (revolute) or 1 (prismatic)")
+
+    @property
+    def motion_subspace(self) -> np.ndarray:
+        """``(nv, 6)`` joint screws S_k in their own frames (linear, angular)."""
+        S = np.zeros((self.nv, 6))
+        rev = self.joint_type == REVOLUTE
+        S[rev, 3:] = self.axis[rev]
+        S[~rev, :3] = self.axis[~rev]
+        return S
+
+    @classmethod
+    def from_pinocchio(cls, model: pin.Model) -> RecursionModel:
+        """The arrays of a Pinocchio model whose joints are all 1-dof revolute, continuous or
+        prismatic with ``idx_v = id - 1`` (checked by :func:`load_robot`)."""
+        nv = model.njoints - 1
+        parents, joint_type, axis = [], [], []
+        q0 = pin.neutral(model)
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            jdata = joint.createData()
+            joint.calc(jdata, q0)
+            S = np.array(jdata.S).reshape(6)
+            revolute = joint.shortname() not in _PRISMATIC
+            parents.append(model.parents[jid] - 1)
+            joint_type.append(REVOLUTE if revolute else PRISMATIC)
+            axis.append(S[3:] if revolute else S[:3])
+        inertias = [model.inertias[j] for j in range(1, model.njoints)]
+        placements = [model.jointPlacements[j] for j in range(1, model.njoints)]
+        return cls(
+            nv=nv,
+            parents=parents,
+            joint_type=joint_type,
+            axis=np.reshape(axis, (nv, 3)),
+            placement_rotation=np.reshape([M.rotation for M in placements], (nv, 3, 3)),
+            placement_translation=np.reshape([M.translation for M in placements], (nv, 3)),
+            spatial_inertia=np.reshape([I.matrix() for I in inertias], (nv, 6, 6)),
+            mass=[I.mass for I in inertias],
+            lever=np.reshape([I.lever for I in inertias], (nv, 3)),
+            rotational_inertia=np.reshape([I.inertia for I in inertias], (nv, 3, 3)),
+            armature=np.asarray(model.armature, dtype=float),
+            gravity=np.asarray(model.gravity.vector, dtype=float),
+        )
+
+    def same_as(self, other: RecursionModel, rtol: float = 1e-12) -> bool:
+        """Whether two models hold the same numbers (up to ``rtol``, relative to each array's size)."""
+        if self.nv != other.nv:
+            return False
+        for name in _FIELDS:
+            x, y = getattr(self, name), getattr(other, name)
+            scale = max(1.0, float(np.abs(x).max(initial=0.0)))
+            if x.shape != y.shape or not np.allclose(x, y, rtol=0.0, atol=rtol * scale):
+                return False
+        return True
 
 
 @dataclass(eq=False)
@@ -57,15 +183,17 @@ class Robot:
         model: The Pinocchio model (after locking, if any).
         visual_model: Pinocchio visual geometry, or ``None`` if it could not be loaded.
         joint_names: ``nv`` joint names, in velocity order.
-        parents: ``(nv,)`` parent joint index, ``-1`` for the base.
-        placements: ``nv`` ``pin.SE3``, joint frame in parent joint frame at q = 0.
-        motion_subspace: ``(nv, 6)`` joint screw S_k in its own frame (linear, angular).
-        inertias: ``nv`` ``pin.Inertia`` of each joint's body, in the joint frame.
         continuous: ``(nv,)`` bool, joints stored by Pinocchio as (cos, sin).
         lower, upper: ``(nv,)`` position limits [rad or m] (±inf where unbounded).
         velocity_limit, effort_limit: ``(nv,)`` [rad/s or m/s], [N·m or N].
-        gravity: ``pin.Motion``; Pinocchio's convention: the base accelerates by −gravity.
-        locked: the joints fixed at load time, name → value.
+        recursion_model: the arrays of the dynamics recursions, built once from ``model``.
+        locked: the joints fixed at load time, name → value [rad or m].
+        fixed_base: whether a floating root joint was dropped at load time.
+
+    A Robot pickles by its load arguments ``(source, locked, fixed_base)`` and gravity: unpickling
+    reloads it (once per process, then the same object is returned) and checks that the
+    reloaded recursion model holds the numbers of the pickled one, so a process pool
+    receives a few hundred bytes instead of the meshes (hundreds of MB for ur5).
     """
 
     name: str
@@ -73,34 +201,14 @@ class Robot:
     model: pin.Model
     visual_model: pin.GeometryModel | None
     joint_names: list[str]
-    parents: np.ndarray
-    placements: list[pin.SE3]
-    motion_subspace: np.ndarray
-    inertias: list[pin.Inertia]
     continuous: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: np.ndarray
     effort_limit: np.ndarray
+    recursion_model: RecursionModel
     locked: dict[str, float] = field(default_factory=dict)
     fixed_base: bool = False
-
-    # Arrays derived once for the recursions (see motionopt.dynamics).
-    revolute: np.ndarray = field(init=False)
-    axis: np.ndarray = field(init=False)
-    placement_rotation: np.ndarray = field(init=False)
-    placement_translation: np.ndarray = field(init=False)
-    inertia_matrix: np.ndarray = field(init=False)
-    children: list[list[int]] = field(init=False)
-
-    def __post_init__(self) -> None:
-        S = self.motion_subspace
-        self.revolute = np.linalg.norm(S[:, 3:], axis=1) > 0.5
-        self.axis = np.where(self.revolute[:, None], S[:, 3:], S[:, :3])
-        self.placement_rotation = np.array([M.rotation for M in self.placements]).reshape(-1, 3, 3)
-        self.placement_translation = np.array([M.translation for M in self.placements]).reshape(-1, 3)
-        self.inertia_matrix = np.array([I.matrix() for I in self.inertias]).reshape(-1, 6, 6)
-        self.children = [[c for c in range(self.nv) if self.parents[c] == k] for k in range(self.nv)]
 
     @property
     def nv(self) -> int:
@@ -108,13 +216,29 @@ class Robot:
         return len(self.joint_names)
 
     @property
-    def gravity(self) -> pin.Motion:
-        return self.model.gravity
+    def revolute(self) -> np.ndarray:
+        """``(nv,)`` bool, True for revolute (and continuous) joints, False for prismatic ones."""
+        return self.recursion_model.joint_type == REVOLUTE
 
-    @property
-    def armature(self) -> np.ndarray:
-        """``(nv,)`` rotor inertia added to the diagonal of M, as Pinocchio's rnea does."""
-        return np.asarray(self.model.armature, dtype=float).copy()
+    def with_gravity(self, gravity: pin.Motion | np.ndarray) -> Robot:
+        """A copy of this robot under another gravity: the base accelerates by ``-gravity``.
+
+        Args:
+            gravity: ``pin.Motion`` or ``(6,)`` spatial motion (linear, angular)
+                [m/s², rad/s²]; an angular part emulates a rotating base.
+
+        The Pinocchio model is copied (and its ``gravity`` set) and the recursion model
+        rebuilt, so both stay consistent; setting ``robot.model.gravity`` in place would
+        not reach the recursions (they read :attr:`recursion_model`, built once).
+        """
+        g = np.array(gravity.vector if isinstance(gravity, pin.Motion) else gravity, dtype=float)
+        if g.shape != (6,) or not np.all(np.isfinite(g)):
+            raise MotionoptError(f"gravity must be 6 finite numbers (linear, angular), got {g!r}")
+        model = self.model.copy()
+        model.gravity = pin.Motion(g)
+        return dataclasses.replace(
+            self, model=model, recursion_model=dataclasses.replace(self.recursion_model, gravity=g)
+        )
 
     def neutral(self) -> np.ndarray:
         """``(nv,)`` the neutral configuration, as angles/displacements."""
@@ -146,15 +270,38 @@ class Robot:
                 i += 1
         return np.stack(cols, axis=-1)
 
+    def __reduce__(self):
+        key = _load_key(self.source, self.locked, self.fixed_base, self.recursion_model.gravity)
+        _LOADED.setdefault(key, self)  # unpickling in this very process returns this robot
+        return (_unpickle_robot, (self.source, dict(self.locked), self.fixed_base, self.recursion_model))
+
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, joints={self.joint_names})"
 
 
-def example_robot_names() -> list[str]:
-    """Names that ``example_robot_data.load`` knows."""
-    from example_robot_data.robots_loader import ROBOTS
+_LOADED: dict[tuple, Robot] = {}
+"""Robots reloaded by unpickling in this process, by load arguments (see :meth:`Robot.__reduce__`)."""
 
-    return sorted(ROBOTS)
+
+def _load_key(source: str, locked: dict[str, float], fixed_base: bool, gravity: np.ndarray) -> tuple:
+    locks = tuple(sorted((k, float(v)) for k, v in locked.items()))
+    return (source, locks, bool(fixed_base), tuple(float(g) for g in gravity))
+
+
+def _unpickle_robot(source: str, locked: dict[str, float], fixed_base: bool, recursion_model: RecursionModel) -> Robot:
+    key = _load_key(source, locked, fixed_base, recursion_model.gravity)
+    robot = _LOADED.get(key)
+    if robot is None:
+        robot = load_robot(source, lock=locked or None, fixed_base=fixed_base)
+        if not np.array_equal(robot.recursion_model.gravity, recursion_model.gravity):
+            robot = robot.with_gravity(recursion_model.gravity)
+        _LOADED[key] = robot
+    if not robot.recursion_model.same_as(recursion_model):
+        raise MotionoptError(
+            f"robot {source!r} reloaded after pickling differs from the pickled one "
+            "(the URDF file or example-robot-data changed?)"
+        )
+    return robot
 
 
 def load_robot(
@@ -166,7 +313,8 @@ def load_robot(
     """Load a robot from a URDF path or an ``example-robot-data`` name.
 
     Args:
-        source: Path to a ``.urdf`` file, or a name such as ``"ur5"``, ``"panda"``.
+        source: Path to a ``.urdf`` file, or a name such as ``"ur5"``, ``"panda"``
+            (see :func:`motionopt.urdf.load_model`).
         lock: Joints to fix, ``{"joint_name": value}`` [rad or m]; built with
             Pinocchio's ``buildReducedModel``. The remaining joints keep their order.
         fixed_base: Drop a floating root joint (legged robots of example-robot-data
@@ -176,234 +324,10 @@ def load_robot(
         MotionoptError: the file or name is unknown or unreadable, the URDF is
             malformed, or a joint is not supported (the message names it).
     """
-    text = os.fspath(source)
-    if not text.strip():
-        raise MotionoptError("robot is empty: give a URDF path or an example-robot-data name")
-    path = Path(text).expanduser()
-    looks_like_path = path.suffix.lower() in (".urdf", ".xml") or os.sep in text or path_exists(path)
-    if looks_like_path:
-        model, visual, name, src = _load_urdf(path, fixed_base)
-    else:
-        model, visual, name, src = _load_example(text, fixed_base)
+    model, visual, name, src = load_model(source, fixed_base=fixed_base)
     if lock:
         model, visual = _lock(model, visual, lock)
     return _from_model(model, visual, name, src, dict(lock or {}), fixed_base)
-
-
-def _load_example(name: str, fixed_base: bool):
-    names = example_robot_names()
-    if name not in names:
-        raise MotionoptError(
-            f"unknown robot {name!r}: not a file and not an example-robot-data name{did_you_mean(name, names)}"
-            " (`motionopt robots` lists them)"
-        )
-    import example_robot_data as erd
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            wrapper = erd.load(name)
-        except Exception as exc:  # the loader's own failure (a missing file of its package)
-            raise MotionoptError(f"example-robot-data could not load {name!r}: {exc}") from None
-    model, visual = wrapper.model, wrapper.visual_model
-    root = model.joints[1].shortname() if model.njoints > 1 else ""
-    if fixed_base and root == "JointModelFreeFlyer":
-        model, _, visual = _build_from_urdf(Path(wrapper.urdf), fixed_base=True)
-    return model, visual, name, name
-
-
-def _load_urdf(path: Path, fixed_base: bool):
-    raw = read_input_bytes(path, "URDF file", "URDF path")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise MotionoptError(f"cannot read URDF file {path}: it is not UTF-8 text") from None
-    _check_urdf_text(text, path)
-    model, _, visual = _build_from_urdf(path.resolve(), fixed_base)
-    return model, visual, path.stem, str(path.resolve())
-
-
-def _check_urdf_text(text: str, path: Path) -> None:
-    """Catch the common URDF mistakes with a message that names them."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise MotionoptError(f"URDF {path} is not valid XML: {exc}") from None
-    if root.tag != "robot":
-        raise MotionoptError(f"URDF {path}: the root element is <{root.tag}>, expected <robot>")
-    links = {link.get("name"): link for link in root.findall("link")}
-    if not links:
-        raise MotionoptError(f"URDF {path} has no <link>")
-    movable = []
-    for joint in root.findall("joint"):
-        jname = joint.get("name")
-        kind = joint.get("type")
-        if kind not in _URDF_JOINT_TYPES:
-            raise MotionoptError(
-                f"URDF {path}: joint {jname!r} "
-                + (f"has type {kind!r}" if kind else "has no type")
-                + "; URDF joint types are "
-                + ", ".join(_URDF_JOINT_TYPES)
-                + did_you_mean(str(kind), _URDF_JOINT_TYPES)
-            )
-        for tag in ("parent", "child"):
-            el = joint.find(tag)
-            ref = None if el is None else el.get("link")
-            if ref not in links:
-                raise MotionoptError(
-                    f"URDF {path}: joint {jname!r} references {tag} link {ref!r}, which is not defined"
-                    + did_you_mean(str(ref), [n for n in links if n])
-                )
-        if kind != "fixed":
-            movable.append(joint)
-    if not movable:
-        raise MotionoptError(f"URDF {path} has no movable joint (all joints are fixed)")
-    mass = {name: _link_mass(link, name, path) for name, link in links.items()}
-    # The joints must form a tree: one parent joint per link, no loop.
-    child_of: dict[str, list[str]] = {}
-    parent_joint: dict[str, str] = {}
-    for joint in root.findall("joint"):
-        parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
-        if child in parent_joint:
-            raise MotionoptError(
-                f"URDF {path}: link {child!r} is the child of joints {parent_joint[child]!r} and "
-                f"{joint.get('name')!r}; a link has at most one parent joint"
-            )
-        parent_joint[child] = joint.get("name")
-        child_of.setdefault(parent, []).append(child)
-    reached, todo = set(), [name for name in links if name not in parent_joint]
-    while todo:
-        reached.add(link := todo.pop())
-        todo.extend(child_of.get(link, []))
-    if len(reached) < len(links):
-        loop = ", ".join(repr(n) for n in links if n not in reached)
-        raise MotionoptError(f"URDF {path}: the joints form a loop through link(s) {loop}")
-
-    def subtree_mass(link: str) -> float:  # terminates: the joints form a tree
-        return mass[link] + sum(subtree_mass(c) for c in child_of.get(link, []))
-
-    # A moving link subtree without any mass makes the mass matrix singular.
-    for joint in movable:
-        child = joint.find("child").get("link")
-        if subtree_mass(child) <= 0.0:
-            raise MotionoptError(
-                f"URDF {path}: joint {joint.get('name')!r} moves link {child!r}, which has no <inertial> "
-                "(nor do the links after it); give it a mass and inertia, or make the joint fixed"
-            )
-
-
-def _link_mass(link: ET.Element, name: str, path: Path) -> float:
-    """The mass of a link (0 without <inertial>), after checking its inertial numbers
-    (urdfdom only prints a complaint about a bad one and drops the whole <inertial>)."""
-    inertial = link.find("inertial")
-    if inertial is None:
-        return 0.0
-    checks = [("mass", "value")] + [("inertia", a) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")]
-    values = {}
-    for tag, attr in checks:
-        el = inertial.find(tag)
-        text = None if el is None else el.get(attr)
-        if text is None:
-            continue  # urdfdom reports what is missing
-        try:
-            values[attr] = float(text)
-        except ValueError:
-            values[attr] = math.nan
-        if not math.isfinite(values[attr]) or (attr == "value" and values[attr] < 0):
-            what = "a finite, non-negative number" if attr == "value" else "a finite number"
-            raise MotionoptError(f"URDF {path}: link {name!r} has <{tag} {attr}={text!r}>, which must be {what}")
-    return values.get("value", 0.0)
-
-
-@contextlib.contextmanager
-def _native_stderr() -> Iterator[list[str]]:
-    """Collect what C++ code (urdfdom) writes to file descriptor 2 during the block, so that
-    its complaints end up in our one-line message (or a warning), not as loose lines on stderr."""
-    lines: list[str] = []
-    with contextlib.suppress(Exception):
-        sys.stderr.flush()
-    try:
-        saved = os.dup(2)
-    except OSError:  # no stderr at all (closed): nothing to keep clean
-        yield lines
-        return
-    try:
-        with tempfile.TemporaryFile() as tmp:
-            os.dup2(tmp.fileno(), 2)
-            try:
-                yield lines
-            finally:
-                os.dup2(saved, 2)
-                tmp.seek(0)
-                text = tmp.read().decode("utf-8", errors="replace")
-                lines += [ln.split(":", 1)[1].strip() for ln in text.splitlines() if ln.startswith(("Error:", "Warn"))]
-    finally:
-        os.close(saved)
-
-
-def _package_dirs(path: Path) -> list[str]:
-    dirs = [str(p) for p in list(path.parents)[:4]]
-    try:
-        import example_robot_data
-
-        robots = Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")).resolve()
-        dirs += [str(robots.parent), str(robots.parent.parent)]  # package://example-robot-data/robots/...
-    except Exception:
-        pass
-    return dirs
-
-
-def _build_from_urdf(path: Path, fixed_base: bool):
-    error = None
-    with _native_stderr() as said:
-        try:
-            model = pin.buildModelFromUrdf(str(path))
-        except Exception as exc:
-            error = exc
-    if error is not None:
-        raise MotionoptError(f"Pinocchio cannot parse URDF {path}: {said[0] if said else error}")
-    for line in said:
-        warnings.warn(f"URDF {path.name}: {line}", stacklevel=3)
-    visual = None
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=_package_dirs(path))
-    except Exception as exc:
-        warnings.warn(
-            f"visual geometry of {path.name} could not be loaded ({exc}); dynamics are unaffected, "
-            "the viewer draws the robot without the missing meshes",
-            stacklevel=3,
-        )
-        visual = _visual_without_missing_meshes(model, path)
-    return model, None, visual
-
-
-def _visual_without_missing_meshes(model: pin.Model, path: Path) -> pin.GeometryModel | None:
-    """Rebuild the visual model from the URDF with the visuals whose mesh file is missing removed."""
-    root = ET.fromstring(path.read_text())
-    dirs = _package_dirs(path)
-    for link in root.findall("link"):
-        for visual in link.findall("visual"):
-            mesh = visual.find("geometry/mesh")
-            if mesh is not None and not _mesh_exists(mesh.get("filename", ""), path, dirs):
-                link.remove(visual)
-    try:
-        return pin.buildGeomFromUrdfString(
-            model, ET.tostring(root, encoding="unicode"), pin.GeometryType.VISUAL, package_dirs=dirs
-        )
-    except Exception:
-        return None
-
-
-def _mesh_exists(uri: str, path: Path, dirs: list[str]) -> bool:
-    if uri.startswith("package://"):
-        rel = uri[len("package://") :]
-        return any((Path(d) / rel).exists() for d in dirs)
-    if uri.startswith("file://"):
-        uri = uri[len("file://") :]
-    p = Path(uri)
-    return p.exists() if p.is_absolute() else (path.parent / p).exists()
 
 
 def _lock(model: pin.Model, visual, lock: dict[str, float]):
@@ -437,10 +361,8 @@ def _lock(model: pin.Model, visual, lock: dict[str, float]):
 
 
 def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, fixed_base: bool) -> Robot:
-    data = model.createData()
     if model.njoints <= 1:
         raise MotionoptError(f"robot {name!r} has no movable joint (after locking)")
-    joint_names, parents, placements, S, inertias, continuous = [], [], [], [], [], []
     for jid in range(1, model.njoints):
         joint = model.joints[jid]
         kind = joint.shortname()
@@ -454,17 +376,7 @@ def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, 
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is {what}")
         if joint.idx_v != jid - 1:
             raise MotionoptError(f"robot {name!r}: joint {jname!r} is not a plain 1-dof joint (mimic?); lock it")
-        jdata = joint.createData()
-        joint.calc(jdata, pin.neutral(model))
-        s = np.array(jdata.S).reshape(6)
-        joint_names.append(jname)
-        parents.append(model.parents[jid] - 1)
-        placements.append(model.jointPlacements[jid].copy())
-        S.append(s)
-        inertias.append(model.inertias[jid].copy())
-        continuous.append(kind in _CONTINUOUS)
-    del data
-    continuous = np.array(continuous)
+    continuous = np.array([model.joints[j].shortname() in _CONTINUOUS for j in range(1, model.njoints)])
     lower = np.array([model.lowerPositionLimit[model.joints[j].idx_q] for j in range(1, model.njoints)])
     upper = np.array([model.upperPositionLimit[model.joints[j].idx_q] for j in range(1, model.njoints)])
     lower[continuous], upper[continuous] = -np.inf, np.inf
@@ -473,16 +385,13 @@ def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, 
         source=source,
         model=model,
         visual_model=visual,
-        joint_names=joint_names,
-        parents=np.array(parents, dtype=int),
-        placements=placements,
-        motion_subspace=np.array(S),
-        inertias=inertias,
+        joint_names=[model.names[j] for j in range(1, model.njoints)],
         continuous=continuous,
         lower=lower,
         upper=upper,
         velocity_limit=np.array(model.velocityLimit, dtype=float).copy(),
         effort_limit=np.array(model.effortLimit, dtype=float).copy(),
+        recursion_model=RecursionModel.from_pinocchio(model),
         locked=locked,
         fixed_base=fixed_base,
     )

@@ -121,7 +121,6 @@ def test_random_states_within_limits() -> None:
 def test_bad_arguments() -> None:
     with pytest.raises(MotionoptError):
         check.check_robot(robot(TWO_LINK), samples=0)
-    r = load_robot(TWO_LINK)  # fresh: the model is mutated
-    r.model.gravity = pin.Motion(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+    r = robot(TWO_LINK).with_gravity(pin.Motion(np.zeros(3), np.array([0.0, 0.0, 1.0])))
     with pytest.raises(MotionoptError, match="angular"):
         check.check_robot(r)

@@ -314,20 +314,17 @@ def _random_motion(seed: int, angular: bool) -> pin.Motion:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_rnea_with_arbitrary_base_acceleration(name: str) -> None:
-    robot = load_robot(ROBOTS[name])  # fresh load: the model is mutated
-    robot.model.gravity = _random_motion(100 + NAMES.index(name), angular=True)
+    robot = cached_robot(name).with_gravity(_random_motion(100 + NAMES.index(name), angular=True))
     q, v, a = make_states(robot, seed=200)
     assert rel_err(rnea(robot, q, v, a), PinRef(robot).rnea_batch(q, v, a)) < TOL_RNEA
     # and the gravity really enters: zero gravity gives another τ
     tau = rnea(robot, q, v, a)
-    robot.model.gravity = pin.Motion.Zero()
-    assert rel_err(rnea(robot, q, v, a), tau) > 1e-3
+    assert rel_err(rnea(robot.with_gravity(pin.Motion.Zero()), q, v, a), tau) > 1e-3
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_derivatives_with_random_linear_gravity(name: str) -> None:
-    robot = load_robot(ROBOTS[name])
-    robot.model.gravity = _random_motion(300 + NAMES.index(name), angular=False)
+    robot = cached_robot(name).with_gravity(_random_motion(300 + NAMES.index(name), angular=False))
     q, v, a = make_states(robot, seed=400, N=3)
     assert_matches_pinocchio(robot, PinRef(robot), q, v, a)
 
@@ -336,9 +333,8 @@ def test_derivatives_with_random_linear_gravity(name: str) -> None:
 def test_derivatives_with_angular_base_acceleration(name: str) -> None:
     """Pinocchio's derivatives reject a gravity with angular part; compare instead with
     the robot mounted on a free-flyer that accelerates by −gravity (PinRef docstring)."""
-    robot = load_robot(ROBOTS[name])
     g = _random_motion(500 + NAMES.index(name), angular=True)
-    robot.model.gravity = g
+    robot = cached_robot(name).with_gravity(g)
     q, v, a = make_states(robot, seed=600, N=3)
     emulated = PinRef(robot, base_acc=-g.vector)
     # the emulation itself reproduces pin.rnea on the robot's own model
