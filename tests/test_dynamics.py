@@ -21,6 +21,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import motionopt.dynamics as dynamics
+import motionopt.dynamics.second_order as second_order
 from motionopt import MotionoptError, load_robot
 from motionopt.dynamics import (
     rnea,
@@ -38,6 +40,8 @@ ROBOTS = {
     "panda": "panda",  # tree (two fingers), prismatic joints (one of them unaligned)
     "kinova": "kinova",  # continuous joints, stored as (cos, sin) by Pinocchio
     "finger_edu": "finger_edu",  # revolute joint about an unaligned axis
+    # tree whose prismatic joint (unaligned axis) carries a child, full inertia tensors
+    "prismatic_tree": str(Path(__file__).resolve().parent / "data" / "prismatic_tree.urdf"),
 }
 NAMES = list(ROBOTS)
 
@@ -470,3 +474,41 @@ def test_floating_base_is_refused_with_the_joint_name() -> None:
     assert robot.nv == 12 == robot.model.nv
     q, v, a = make_states(robot, seed=6, N=2)
     assert_matches_pinocchio(robot, PinRef(robot), q, v, a, second=False)
+
+
+# ----------------------------------------------------------- chunked second-order passes
+@pytest.mark.parametrize("name", ["prismatic_tree", "ur5"])
+def test_chunked_pair_recursions_equal_the_unchunked_ones(name: str, monkeypatch) -> None:
+    """300 samples run in chunks of 128, 128, 44 give the numbers of one pass over all 300."""
+    robot = cached_robot(name)
+    rng = np.random.default_rng(7)
+    q, v, a = make_states(robot, seed=70, N=300)
+    lam = rng.normal(0.0, 5.0, q.shape)
+    assert second_order.CHUNK == 128
+    passes = []
+
+    def counted(fn):
+        def run(*args):
+            passes.append(args[3].shape[0])  # samples of this pass
+            return fn(*args)
+
+        return run
+
+    for fn in ("second_order_pass", "contraction_pass"):
+        monkeypatch.setattr(dynamics, fn, counted(getattr(dynamics, fn)))
+    chunked = rnea_second_order_derivatives(robot, q, v, a)
+    contracted = rnea_second_order_contraction(robot, q, v, a, lam)
+    assert passes == [128, 128, 44] * 2
+    monkeypatch.setattr(second_order, "CHUNK", 10_000)
+    whole = rnea_second_order_derivatives(robot, q, v, a)
+    whole_contracted = rnea_second_order_contraction(robot, q, v, a, lam)
+    assert passes[6:] == [300, 300]
+    for x, y in zip(chunked, whole, strict=True):
+        assert rel_err(x, y) < 1e-13
+    for f in ("qq", "vv", "qv", "aq"):
+        assert rel_err(getattr(contracted, f), getattr(whole_contracted, f)) < 1e-13
+    # and the last chunk is right, not only equal: against Pinocchio's finite differences
+    ref = PinRef(robot)
+    for k in (129, 299):
+        fd = fd_second(ref, q[k], v[k], a[k])
+        assert rel_err(chunked[0][k : k + 1], fd["qq"][None]) < TOL_FD

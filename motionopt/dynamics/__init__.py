@@ -44,12 +44,11 @@ import numpy as np
 
 from ..exceptions import MotionoptError
 from ..robot import Robot
-from .first_order import First, first_order, forward
+from .first_order import First, first_order_pass, forward_pass
 from .operators import JointOperators, joint_operators
-from .second_order import CHUNK, by_chunks, second_contracted, second_order, split_second
+from .second_order import by_chunks, contraction_pass, second_order_pass, split_second
 
 __all__ = [
-    "CHUNK",
     "DynamicsEvaluation",
     "JointOperators",
     "SecondOrderContraction",
@@ -100,7 +99,7 @@ def rnea(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarra
         tau: ``(N, nv)`` (or ``(nv,)``) [N·m or N].
     """
     (q, v, a), single = _batch(robot, q, v, a)
-    tau = forward(robot.recursion_model, q, v, a)[1]
+    tau = forward_pass(robot.recursion_model, q, v, a)[1]
     return tau[0] if single else tau
 
 
@@ -115,8 +114,8 @@ def rnea_derivatives(
     """
     (q, v, a), single = _batch(robot, q, v, a)
     model = robot.recursion_model
-    fw, _ = forward(model, q, v, a)
-    d = first_order(model, fw, v).dtau
+    fw, _ = forward_pass(model, q, v, a)
+    d = first_order_pass(model, fw, v).dtau
     n = robot.nv
     out = (d[:, :, :n], d[:, :, n : 2 * n], d[:, :, 2 * n :])
     return tuple(x[0] for x in out) if single else out
@@ -134,8 +133,8 @@ def rnea_second_order_derivatives(
     """
     (q, v, a), single = _batch(robot, q, v, a)
     model = robot.recursion_model
-    fw, _ = forward(model, q, v, a)
-    h = by_chunks(second_order, model, fw, first_order(model, fw, v), v)
+    fw, _ = forward_pass(model, q, v, a)
+    h = by_chunks(second_order_pass, model, fw, first_order_pass(model, fw, v), v)
     out = split_second(h, robot.nv)
     return tuple(x[0] for x in out) if single else out
 
@@ -184,17 +183,17 @@ class DynamicsEvaluation:
         (self.q, self.v, self.a), _ = _batch(robot, q, v, a)
         self.robot = robot
         self.model = robot.recursion_model
-        self._fw, self.tau = forward(self.model, self.q, self.v, self.a)
+        self._fw, self.tau = forward_pass(self.model, self.q, self.v, self.a)
         self._fd: First | None = None
 
     @property
     def dtau(self) -> np.ndarray:
         if self._fd is None:
-            self._fd = first_order(self.model, self._fw, self.v)
+            self._fd = first_order_pass(self.model, self._fw, self.v)
         return self._fd.dtau
 
     def contraction(self, lam: np.ndarray) -> SecondOrderContraction:
         """Σ_i λ_i ∂²τ_i for ``lam (N, nv)``; see :func:`rnea_second_order_contraction`."""
         self.dtau  # noqa: B018 (ensures the first-order pass)
-        h = by_chunks(second_contracted, self.model, self._fw, self._fd, self.v, lam)
+        h = by_chunks(contraction_pass, self.model, self._fw, self._fd, self.v, lam)
         return SecondOrderContraction(*split_second(h, self.robot.nv))

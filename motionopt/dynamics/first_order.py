@@ -11,7 +11,7 @@ from ..robot import RecursionModel
 from ..spatial import act_inv_matrix, force_cross, force_cross_matrix, joint_transform, wrench_cross_matrix
 from .operators import apply_rows, from_parent, joint_operators
 
-__all__ = ["First", "Forward", "first_order", "forward"]
+__all__ = ["First", "Forward", "first_order_pass", "forward_pass"]
 
 
 @dataclass
@@ -32,7 +32,7 @@ class Forward:
     b: list[np.ndarray]  # (N, 6) I V̇ − ad*_V I V, the body's own wrench
 
 
-def forward(model: RecursionModel, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[Forward, np.ndarray]:
+def forward_pass(model: RecursionModel, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[Forward, np.ndarray]:
     """RNEA forward and backward recursions (paper, section 2): τ ``(N, n)`` and what the
     derivative recursions reuse."""
     N, n = q.shape
@@ -93,7 +93,7 @@ class First:
     dtau: np.ndarray  # (N, n, 3n), columns (q block, v block, a block)
 
 
-def first_order(model: RecursionModel, fw: Forward, v: np.ndarray) -> First:
+def first_order_pass(model: RecursionModel, fw: Forward, v: np.ndarray) -> First:
     """The paper's first-order recursions (section 2), directions p = (q, v, a)."""
     N, n = v.shape
     ops = joint_operators(model)

@@ -10,7 +10,7 @@ from ..spatial import force_cross_matrix, motion_cross
 from .first_order import First, Forward
 from .operators import apply_rows, from_parent, joint_operators
 
-__all__ = ["CHUNK", "by_chunks", "pair_forward", "second_contracted", "second_order", "split_second"]
+__all__ = ["CHUNK", "by_chunks", "contraction_pass", "pair_forward", "second_order_pass", "split_second"]
 
 CHUNK = 128  # samples per pass of the pair recursions: keeps their (chunk, 3, K, 2, K, 6) arrays in cache
 
@@ -46,7 +46,7 @@ def pair_forward(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray, k
     return W, Z
 
 
-def second_order(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray) -> np.ndarray:
+def second_order_pass(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray) -> np.ndarray:
     """The paper's second-order recursions over direction pairs (i ∈ (q, v, a), j ∈ (q, v)),
     returning ∂²τ ``(N, n, 3n, 2n)``.
 
@@ -97,7 +97,7 @@ def second_order(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray) -
     return out.reshape(N, n, 3 * n, 2 * n)
 
 
-def second_contracted(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray, lam: np.ndarray) -> np.ndarray:
+def contraction_pass(model: RecursionModel, fw: Forward, fd: First, v: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Σ_k λ_k ∂²τ_k ``(N, 3n, 2n)`` without the backward pass over direction pairs.
 
     Since F_k = b_k + Σ_c Ad*_{f_c⁻¹} F_c (RNEA backward, line 1), Σ_k λ_k S_kᵀ F_k = Σ_k ψ_kᵀ b_k
