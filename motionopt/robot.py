@@ -24,7 +24,15 @@ import pinocchio as pin
 from .exceptions import MotionoptError, did_you_mean
 from .urdf import example_robot_names, load_model
 
-__all__ = ["PRISMATIC", "REVOLUTE", "RecursionModel", "Robot", "example_robot_names", "load_robot"]
+__all__ = [
+    "PRISMATIC",
+    "REVOLUTE",
+    "RecursionModel",
+    "Robot",
+    "example_robot_names",
+    "load_robot",
+    "load_robot_memoized",
+]
 
 REVOLUTE = 0
 """``RecursionModel.joint_type`` of a revolute joint (continuous joints included)."""
@@ -288,14 +296,25 @@ def _load_key(source: str, locked: dict[str, float], fixed_base: bool, gravity: 
     return (source, locks, bool(fixed_base), tuple(float(g) for g in gravity))
 
 
-def _unpickle_robot(source: str, locked: dict[str, float], fixed_base: bool, recursion_model: RecursionModel) -> Robot:
-    key = _load_key(source, locked, fixed_base, recursion_model.gravity)
-    robot = _LOADED.get(key)
+def load_robot_memoized(
+    source: str, lock: dict[str, float] | None = None, fixed_base: bool = False, gravity: np.ndarray | None = None
+) -> Robot:
+    """:func:`load_robot` (then :meth:`Robot.with_gravity` if ``gravity`` differs from the
+    model's), once per process for each (source, lock, fixed_base, gravity)."""
+    locked = dict(lock or {})
+    robot = None
+    if gravity is not None:
+        robot = _LOADED.get(_load_key(source, locked, fixed_base, gravity))
     if robot is None:
         robot = load_robot(source, lock=locked or None, fixed_base=fixed_base)
-        if not np.array_equal(robot.recursion_model.gravity, recursion_model.gravity):
-            robot = robot.with_gravity(recursion_model.gravity)
-        _LOADED[key] = robot
+        if gravity is not None and not np.array_equal(robot.recursion_model.gravity, gravity):
+            robot = robot.with_gravity(gravity)
+        robot = _LOADED.setdefault(_load_key(source, locked, fixed_base, robot.recursion_model.gravity), robot)
+    return robot
+
+
+def _unpickle_robot(source: str, locked: dict[str, float], fixed_base: bool, recursion_model: RecursionModel) -> Robot:
+    robot = load_robot_memoized(source, locked, fixed_base, recursion_model.gravity)
     if not robot.recursion_model.same_as(recursion_model):
         raise MotionoptError(
             f"robot {source!r} reloaded after pickling differs from the pickled one "
