@@ -521,6 +521,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("robots", help="list shipped problems and loadable robots")
     p.set_defaults(func=_robots)
+    from .batch.commands import add_commands
+
+    add_commands(sub)
     return parser
 
 

@@ -1,0 +1,200 @@
+"""Many solves at once, on a local process pool or any :class:`concurrent.futures.Executor`
+(a Dask cluster: ``distributed.Client(address).get_executor()``), through one code path.
+
+The parent keeps at most one task per worker slot in flight, submits problems in list
+order (a warm-started problem once its seed is solved, :mod:`motionopt.batch.warm`) and
+hands each :class:`~motionopt.batch.worker.Outcome` to a callback as it arrives. A task
+whose worker process dies (killed, out of memory) is retried once on its own, so that a
+second death is certainly its own; then it is recorded as failed with the reason. A
+local pool that breaks is replaced; the other tasks it was running are retried the same
+way. Ctrl-C (``KeyboardInterrupt``) stops the local pool's workers at once and propagates.
+"""
+
+from __future__ import annotations
+
+import heapq
+import multiprocessing
+import os
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+from .worker import Outcome, Task, init_worker, run_task
+
+__all__ = ["WorkerPool", "execute"]
+
+
+class WorkerPool:
+    """The executor the tasks go to: a local process pool (``executor=None``; ``workers``
+    processes, default one per core) that is replaced if it breaks, or the caller's executor
+    (used as it is; never shut down here)."""
+
+    def __init__(self, workers: int | None = None, executor: Executor | None = None):
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            from ..exceptions import MotionoptError
+
+            raise MotionoptError(f"workers must be a positive integer, got {workers!r}")
+        self.owned = executor is None
+        self.workers = workers or cpu_count()
+        self.executor = self._new() if executor is None else executor
+
+    def _new(self) -> ProcessPoolExecutor:
+        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        return ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=init_worker)
+
+    @property
+    def slots(self) -> int:
+        """Tasks kept in flight: one per worker process (per Dask worker thread)."""
+        if self.owned:
+            return self.workers
+        client = getattr(self.executor, "_client", None)  # distributed's ClientExecutor
+        if client is not None:
+            try:
+                return max(1, sum(client.nthreads().values()))
+            except Exception:  # a scheduler that does not answer: one at a time still works
+                return 1
+        return max(1, int(getattr(self.executor, "_max_workers", 0) or self.workers))
+
+    def submit(self, task: Task) -> Future:
+        return self.executor.submit(run_task, task)
+
+    def renew(self) -> bool:
+        """Replace a broken local pool; ``False`` for a caller's executor."""
+        if not self.owned:
+            return False
+        self.close(kill=True)
+        self.executor = self._new()
+        return True
+
+    def close(self, kill: bool = False) -> None:
+        """Shut a local pool down (``kill``: terminate its workers now, as on Ctrl-C)."""
+        if not self.owned:
+            return
+        pool = self.executor
+        if kill:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                if proc.is_alive():
+                    proc.terminate()
+        pool.shutdown(wait=not kill, cancel_futures=True)
+
+
+def cpu_count() -> int:
+    """Cores this process may run on (its affinity mask, else ``os.cpu_count()``)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def _died(exc: BaseException) -> str:
+    name = type(exc).__name__
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return f"{name}: {text}" if text else name
+
+
+def execute(
+    tasks: Sequence[Task | None],
+    pool: WorkerPool,
+    *,
+    seeds: Sequence[int | None] | None = None,
+    done: dict[int, Outcome] | None = None,
+    warm_from: Callable[[int, Outcome], Any] | None = None,
+    on_outcome: Callable[[Outcome], None] | None = None,
+) -> dict[int, Outcome]:
+    """Run ``tasks`` (``None`` entries are skipped) on ``pool``; returns index → outcome.
+
+    Args:
+        seeds: per task, the index of the task whose solution seeds it (or ``None``).
+        done: outcomes known before the run (a resumed batch); they seed as if just solved.
+        warm_from: ``(index, seed outcome) → Task.warm`` (required with ``seeds``).
+        on_outcome: called in the parent with each new outcome, as it arrives.
+    """
+    outcomes: dict[int, Outcome] = dict(done or {})
+    todo = [t for t in tasks if t is not None and t.index not in outcomes]
+    by_index = {t.index: t for t in todo}
+    ready: list[int] = []  # heap of indices whose seed is resolved
+    waiting: dict[int, list[int]] = {}  # seed index → tasks waiting for it
+    resolved: dict[int, int | None] = {}  # task → the solved seed it starts from (None: cold)
+
+    def place(i: int, s: int | None) -> None:
+        while s is not None and s in outcomes and outcomes[s].x is None:  # a failed seed: take its seed
+            s = seeds[s] if seeds is not None else None
+        if s is None or s in outcomes:
+            resolved[i] = s
+            heapq.heappush(ready, i)
+        else:
+            waiting.setdefault(s, []).append(i)
+
+    for t in todo:
+        place(t.index, None if seeds is None else seeds[t.index])
+
+    def finish(out: Outcome) -> None:
+        outcomes[out.index] = out
+        if on_outcome is not None:
+            on_outcome(out)
+        for child in waiting.pop(out.index, []):
+            place(child, out.index)
+
+    def task_for(i: int, attempt: int) -> Task:
+        t, s = by_index[i], resolved[i]
+        warm = None if s is None or warm_from is None else warm_from(i, outcomes[s])
+        return Task(t.index, t.spec, t.options, warm, attempt)
+
+    in_flight: dict[Future, tuple[int, int]] = {}
+    suspects: deque[int] = deque()  # their worker died once: each is retried alone
+    try:
+        while ready or in_flight or suspects:
+            if suspects:
+                if not in_flight:
+                    i = suspects.popleft()
+                    fut = _submit(pool, task_for(i, 1), finish)
+                    if fut is not None:
+                        in_flight[fut] = (i, 1)
+            else:
+                while ready and len(in_flight) < pool.slots:
+                    i = heapq.heappop(ready)
+                    fut = _submit(pool, task_for(i, 0), finish)
+                    if fut is not None:
+                        in_flight[fut] = (i, 0)
+            if not in_flight:
+                continue
+            finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in finished:
+                i, attempt = in_flight.pop(fut)
+                try:
+                    finish(fut.result())
+                except Exception as exc:  # the worker died (or the executor lost it)
+                    broken = broken or type(exc).__name__ == "BrokenProcessPool"
+                    if attempt == 0:
+                        suspects.append(i)
+                    else:
+                        finish(Outcome(i, None, error=f"its worker process died twice ({_died(exc)})"))
+            if broken:
+                for fut in list(in_flight):  # the rest of a broken pool's tasks died with it
+                    i, attempt = in_flight.pop(fut)
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        finish(fut.result())
+                    elif attempt == 0:
+                        suspects.append(i)
+                    else:
+                        finish(Outcome(i, None, error="its worker process died twice (BrokenProcessPool)"))
+                if not pool.renew():
+                    for i in list(suspects) + sorted(ready):
+                        finish(Outcome(i, None, error="the executor broke (a worker process died)"))
+                    suspects.clear()
+                    ready.clear()
+    finally:
+        for fut in in_flight:
+            fut.cancel()
+    return outcomes
+
+
+def _submit(pool: WorkerPool, task: Task, finish: Callable[[Outcome], None]) -> Future | None:
+    try:
+        return pool.submit(task)
+    except RuntimeError as exc:  # a broken or shut-down executor refuses new work
+        if pool.renew():
+            return pool.submit(task)
+        finish(Outcome(task.index, None, error=f"the executor refused the task ({_died(exc)})"))
+        return None

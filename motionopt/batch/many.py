@@ -1,0 +1,133 @@
+""":func:`solve_many`: the Python entry point of the batch machinery."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from concurrent.futures import Executor
+from typing import Any
+
+from ..exceptions import MotionoptError
+from .executor import WorkerPool, execute
+from .warm import WARM_STARTS, plan_warm_starts
+from .worker import Outcome, Task, build_problem
+
+__all__ = ["FAILED", "outcome_to_result", "problem_table", "solve_many"]
+
+FAILED = 5  # status of a problem that could not be solved at all (bad input, a worker that died twice)
+_SOLVE_OPTIONS = ("method", "tol", "max_iter", "line_search", "switch_ratio")
+
+
+def problem_table(problem: Any) -> dict[str, Any]:
+    """The plain problem table of a :class:`~motionopt.problem.MotionProblem`, a
+    ``ProblemSpec`` (``to_dict``) or a table itself (a copy)."""
+    if isinstance(problem, dict):
+        return dict(problem)
+    if hasattr(problem, "to_dict"):
+        return problem.to_dict()
+    if hasattr(problem, "to_spec"):
+        return problem.to_spec().to_dict()
+    if hasattr(problem, "spec"):
+        return problem.spec()
+    raise MotionoptError(f"solve_many: expected MotionProblem objects or problem tables, got {type(problem).__name__}")
+
+
+def outcome_to_result(out: Outcome, problem):
+    """The :class:`~motionopt.solvers.SolveResult` of a worker's outcome; a failure becomes a
+    result with ``status = FAILED``, ``success = False``, ``x = None`` and the reason as message."""
+    from ..solvers import SolveResult
+
+    if out.error is not None:
+        return SolveResult(
+            x=None, fun=float("nan"), jac=None, grad_norm=float("nan"), success=False, status=FAILED,
+            message=out.error, nit=0, nfev=0, njev=0, nhev=0, method=None, line_search=None, tol=None,
+            time=0.0, interrupted=False, history={}, problem=problem,
+        )  # fmt: skip
+    return SolveResult(x=out.x, jac=out.jac, history=out.history, problem=problem, **out.fields)
+
+
+def solve_many(
+    problems: Iterable[Any],
+    *,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    warm_start: str = "none",
+    callback: Callable[[int, Any], None] | None = None,
+    **solver_options: Any,
+) -> list:
+    """Solve many problems in parallel; returns their :class:`~motionopt.solvers.SolveResult`
+    in the order given, each equal to what ``solve(problem, **solver_options)`` returns.
+
+    Args:
+        problems: :class:`~motionopt.problem.MotionProblem` objects, ``ProblemSpec`` objects
+            or problem tables (as a problem file holds them).
+        workers: local worker processes (default: one per core). Each loads a robot once
+            and runs BLAS single-threaded.
+        executor: any :class:`concurrent.futures.Executor` instead of the local pool, e.g.
+            ``distributed.Client(address).get_executor()`` for a Dask cluster (the robot's URDF
+            path, or example-robot-data, must be there too). It is used, not shut down.
+        warm_start: ``"none"``, or ``"nearest"``: start each problem from the solution of the
+            nearest earlier problem in the inputs that vary (:mod:`motionopt.batch.warm`); the
+            same seeds on any number of workers, so the results do not depend on them.
+        callback: ``callback(index, result)`` in this process as each result arrives.
+        solver_options: ``method, tol, max_iter, line_search, switch_ratio`` of
+            :func:`motionopt.solve`.
+
+    A problem that cannot be solved (bad input, a worker process that died twice) does not
+    stop the others: its result has ``status = FAILED`` (5), ``x = None`` and the reason in
+    ``message``. Ctrl-C stops the local workers and raises ``KeyboardInterrupt``.
+    """
+    unknown = sorted(set(solver_options) - set(_SOLVE_OPTIONS))
+    if unknown:
+        from ..exceptions import did_you_mean
+
+        raise MotionoptError(f"solve_many: unknown solver option {unknown[0]!r}{did_you_mean(unknown[0], _SOLVE_OPTIONS)}")
+    if warm_start not in WARM_STARTS:
+        raise MotionoptError(f"solve_many: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
+    given = list(problems)
+    tables = [problem_table(p) for p in given]
+    built: list[Any] = []
+    failures: dict[int, Outcome] = {}
+    for i, (p, table) in enumerate(zip(given, tables)):
+        if hasattr(p, "cost"):
+            built.append(p)
+            continue
+        try:
+            built.append(build_problem(table))
+        except MotionoptError as exc:
+            built.append(None)
+            failures[i] = Outcome(i, None, error=str(exc))
+    tasks = [None if i in failures else Task(i, t, dict(solver_options)) for i, t in enumerate(tables)]
+    seeds = None
+    if warm_start == "nearest":
+        ok = [i for i, p in enumerate(built) if p is not None]
+        plan = plan_warm_starts([built[i] for i in ok])
+        seeds = [None] * len(built)
+        for k, i in enumerate(ok):
+            seeds[i] = None if plan[k] is None else ok[plan[k]]
+
+    def warm_from(i: int, seed: Outcome):
+        s = built[seed.index]
+        return s.control_points(seed.x), s.q0, s.qf
+
+    results: list[Any] = [None] * len(given)
+
+    def on_outcome(out: Outcome) -> None:
+        results[out.index] = outcome_to_result(out, built[out.index])
+        if callback is not None:
+            callback(out.index, results[out.index])
+
+    for out in failures.values():
+        on_outcome(out)
+    if not given:
+        return []
+    pool = WorkerPool(workers, executor)
+    interrupted = False
+    try:
+        execute(tasks, pool, seeds=seeds, done=failures, warm_from=warm_from, on_outcome=on_outcome)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        pool.close(kill=interrupted)
+    return results
+

@@ -1,0 +1,179 @@
+"""Run a batch into its folder (see :mod:`motionopt.batch.dataset`), resuming what a previous
+run of the same batch finished."""
+
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import MotionoptError
+from ..io_utils import atomic_write_text
+from .config import Batch
+from .dataset import FAILED_DIR, MANIFEST, MANIFEST_SCHEMA, RESULTS, read_record, result_path, write_failure, write_index
+from .executor import WorkerPool, execute
+from .many import outcome_to_result
+from .progress import Progress
+from .warm import WARM_STARTS, plan_warm_starts
+from .worker import Outcome, Task, build_problem
+
+__all__ = ["BatchReport", "run_batch"]
+
+INDEX_EVERY = 5.0  # [s] the index is rewritten at most this often during a run (and at its end)
+
+
+@dataclass
+class BatchReport:
+    """What a run did: problems in the batch, finished before it, solved / failed now, whether
+    it was interrupted, the mean iterations of the converged ones, and the wall time [s]."""
+
+    total: int
+    skipped: int
+    solved: int
+    failed: int
+    interrupted: bool
+    mean_iterations: float
+    wall: float
+
+
+def _prepare(outdir: Path, batch: Batch, warm_start: str, robot) -> None:
+    manifest = {
+        "schema": MANIFEST_SCHEMA,
+        "schema_version": 1,
+        "batch_file": str(batch.source),
+        "solver": batch.solver,
+        "warm_start": warm_start,
+        "columns": batch.columns,
+        "joint_names": list(robot.joint_names),
+        "ids": [it.id for it in batch.items],
+    }
+    path = outdir / MANIFEST
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            old = {}
+        for key in ("ids", "solver", "warm_start"):
+            if old.get(key) != manifest[key]:
+                what = {"ids": "problems", "solver": "solver options", "warm_start": "warm start"}[key]
+                raise MotionoptError(
+                    f"output folder {outdir} holds another batch (its {what} differ from this one's); "
+                    "rerun with the same batch file and options to resume, or choose another -o"
+                )
+    (outdir / RESULTS).mkdir(parents=True, exist_ok=True)
+    (outdir / FAILED_DIR).mkdir(exist_ok=True)
+    atomic_write_text(path, json.dumps(manifest, indent=1) + "\n")
+
+
+def run_batch(
+    batch: Batch,
+    outdir: str | Path,
+    *,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    warm_start: str = "nearest",
+    quiet: bool = False,
+    retry_failed: bool = False,
+) -> BatchReport:
+    """Solve every problem of ``batch`` not yet finished in ``outdir``; write each result as it
+    arrives and the index at the end. Ctrl-C (or SIGTERM raised as ``KeyboardInterrupt``) stops
+    the local workers, writes the index of what finished and returns with ``interrupted``."""
+    if warm_start not in WARM_STARTS:
+        raise MotionoptError(f"--warm-start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
+    t0 = time.perf_counter()
+    outdir = Path(outdir)
+    items = batch.items
+    problems: list[Any] = []
+    build_errors: dict[int, str] = {}
+    for i, it in enumerate(items):
+        try:
+            problems.append(build_problem(it.table))
+        except MotionoptError as exc:
+            problems.append(None)
+            build_errors[i] = str(exc)
+    robot = next((p.robot for p in problems if p is not None), None) or _robot_of(batch)
+    _prepare(outdir, batch, warm_start, robot)
+    seeds: list[int | None] | None = None
+    if warm_start == "nearest":
+        ok = [i for i, p in enumerate(problems) if p is not None]
+        plan = plan_warm_starts([problems[i] for i in ok])
+        seeds = [None] * len(items)
+        for k, i in enumerate(ok):
+            seeds[i] = None if plan[k] is None else ok[plan[k]]
+    records: dict[int, dict[str, Any]] = {}
+    done: dict[int, Outcome] = {}
+    for i, it in enumerate(items):
+        rec = read_record(outdir, it.id)
+        if rec is not None and not (retry_failed and rec["status"] == 5):
+            records[i] = rec
+            done[i] = Outcome(i, None if rec["status"] == 5 else problems[i].x_from_control_points(rec["control_points"]))
+    skipped = len(records)
+    options = {k: v for k, v in batch.solver.items()}
+    counts = {"solved": 0, "failed": 0}
+    last_index = [time.perf_counter()]
+
+    def rows() -> list[dict[str, Any]]:
+        out = []
+        for i in sorted(records):
+            seed = seeds[i] if seeds is not None else None
+            while seed is not None and seed in records and records[seed]["status"] == 5:
+                seed = seeds[seed]
+            out.append({"id": items[i].id, "inputs": items[i].inputs, **records[i],
+                        "warm_start": items[seed].id if seed is not None else ""})  # fmt: skip
+        return out
+
+    progress = Progress(len(items), "batch", quiet=quiet, initial=skipped)
+
+    def on_outcome(out: Outcome) -> None:
+        it = items[out.index]
+        if out.error is not None:
+            write_failure(outdir, it.id, it.table, out.error)
+            records[out.index] = {"J": float("nan"), "status": 5, "iterations": 0, "time": 0.0, "message": out.error}
+            counts["failed"] += 1
+        else:
+            result = outcome_to_result(out, problems[out.index])
+            result.save(result_path(outdir, it.id))
+            records[out.index] = {"J": result.fun, "status": int(result.status), "iterations": int(result.nit),
+                                  "time": float(result.time), "message": result.message}  # fmt: skip
+            counts["solved"] += 1
+        progress.update(1, note=f"J = {records[out.index]['J']:.4g}")
+        if time.perf_counter() - last_index[0] > INDEX_EVERY:
+            write_index(outdir, batch.columns, rows())
+            last_index[0] = time.perf_counter()
+
+    for i, reason in build_errors.items():
+        if i not in records:
+            on_outcome(Outcome(i, None, error=reason))
+            done[i] = Outcome(i, None, error=reason)
+    tasks = [None if i in done else Task(i, it.table, options) for i, it in enumerate(items)]
+
+    def warm_from(i: int, seed: Outcome):
+        s = problems[seed.index]
+        return s.control_points(seed.x), s.q0, s.qf
+
+    interrupted = False
+    pool = None
+    try:
+        if any(t is not None for t in tasks):
+            pool = WorkerPool(workers, executor)
+            execute(tasks, pool, seeds=seeds, done=done, warm_from=warm_from, on_outcome=on_outcome)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stop the workers, keep what finished
+        interrupted = True
+    finally:
+        if pool is not None:
+            pool.close(kill=interrupted)
+        progress.close()
+        write_index(outdir, batch.columns, rows())
+        converged = [r["iterations"] for r in records.values() if r["status"] == 0]
+        mean_it = sum(converged) / len(converged) if converged else float("nan")
+    return BatchReport(len(items), skipped, counts["solved"], counts["failed"], interrupted, mean_it,
+                       time.perf_counter() - t0)  # fmt: skip
+
+
+def _robot_of(batch: Batch):
+    from .worker import worker_robot
+
+    return worker_robot(batch.base)

@@ -1,0 +1,143 @@
+"""What runs in a worker process: one solve from a plain problem table.
+
+A task is small plain data (the problem table, the solver options, a warm start), so
+it pickles cheaply to a local process or a Dask worker; the worker loads each robot once
+(:func:`worker_robot`, memoized per process) and sends back an :class:`Outcome` — the
+solution and its statistics, never the robot or the problem. Everything a problem can
+do wrong (bad input for one sample, a solver that does not converge) comes back as an
+outcome; only a dying worker process is an exception on the submitting side.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import traceback
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import MotionoptError
+
+__all__ = ["Outcome", "Task", "init_worker", "run_task", "worker_robot"]
+
+# the fields of a SolveResult a worker sends back beside x, jac and the history
+RESULT_FIELDS = (
+    "fun", "grad_norm", "nit", "nfev", "njev", "nhev", "success", "status", "message",
+    "method", "line_search", "tol", "time", "interrupted",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Task:
+    """One solve to run.
+
+    Attributes:
+        index: position of the problem in the submitted list.
+        spec: the problem table (as a problem file holds it; ``robot`` an absolute path or a name).
+        options: keyword options of :func:`motionopt.solve` (method, tol, max_iter, line_search).
+        warm: ``None`` (the problem's own initial guess) or ``(P, q0, qf)``: the control points
+            ``(m, nv)`` of a solved neighbour and its end configurations ``(nv,)`` [rad or m].
+        attempt: 0 for the first run, 1 for the retry after a worker died (keeps Dask's task keys apart).
+    """
+
+    index: int
+    spec: dict[str, Any]
+    options: dict[str, Any]
+    warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    attempt: int = 0
+
+
+@dataclass
+class Outcome:
+    """What a worker sends back for a :class:`Task`.
+
+    ``error`` is ``None`` when the solver ran (converged or not: see ``fields["success"]``);
+    otherwise it is the one-line reason the problem could not be solved (``x`` is ``None``).
+    """
+
+    index: int
+    x: np.ndarray | None
+    jac: np.ndarray | None = None
+    fields: dict[str, Any] = field(default_factory=dict)
+    history: dict[str, list] = field(default_factory=dict)
+    error: str | None = None
+    warm_started: bool = False
+    pid: int = 0
+
+
+_WORKER_READY = False
+
+
+def init_worker(ignore_sigint: bool = True) -> None:
+    """Set up a worker process once: BLAS single-threaded (the matrices are small and the
+    cores are taken by the other workers) and, in a local pool, Ctrl-C left to the parent,
+    which stops the pool itself."""
+    global _WORKER_READY
+    if ignore_sigint:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _WORKER_READY:
+        return
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # process-wide, for the life of the worker
+    _WORKER_READY = True
+
+
+@lru_cache(maxsize=8)
+def _load(source: str, lock: tuple[tuple[str, float], ...], fixed_base: bool):
+    from ..robot import load_robot
+
+    return load_robot(source, lock=dict(lock) or None, fixed_base=fixed_base)
+
+
+def robot_key(spec: dict[str, Any]) -> tuple[str, tuple[tuple[str, float], ...], bool]:
+    """What identifies a loaded robot in a problem table: (source, locked joints, fixed base)."""
+    lock = spec.get("lock") or {}
+    return str(spec["robot"]), tuple(sorted((str(k), float(v)) for k, v in dict(lock).items())), bool(
+        spec.get("fixed_base", False)
+    )
+
+
+def worker_robot(spec: dict[str, Any]):
+    """The robot of a problem table, loaded once per process (memoized on :func:`robot_key`)."""
+    return _load(*robot_key(spec))
+
+
+def build_problem(spec: dict[str, Any], robot=None):
+    """The :class:`~motionopt.problem.MotionProblem` of a problem table, its robot memoized."""
+    from ..problem_file import problem_from_dict
+
+    return problem_from_dict(spec, robot=worker_robot(spec) if robot is None else robot)
+
+
+def run_task(task: Task) -> Outcome:
+    """Solve one task (the function the executor runs; top-level, so it pickles)."""
+    init_worker(ignore_sigint=False)
+    from ..solvers import solve
+    from .warm import warm_start_x
+
+    try:
+        problem = build_problem(task.spec)
+        x0 = None if task.warm is None else warm_start_x(problem, *task.warm)
+        result = solve(problem, x0=x0, **task.options)
+    except MotionoptError as exc:
+        return Outcome(task.index, None, error=str(exc), pid=os.getpid())
+    except Exception as exc:  # a bug must not stop a batch of thousands: record it with its place
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        reason = f"internal error {type(exc).__name__}: {exc} (at {os.path.basename(where.filename)}:{where.lineno})"
+        return Outcome(task.index, None, error=reason, pid=os.getpid())
+    return Outcome(
+        task.index,
+        np.asarray(result.x, dtype=float),
+        jac=None if result.jac is None else np.asarray(result.jac, dtype=float),
+        fields={k: result[k] for k in RESULT_FIELDS},
+        history=result.history,
+        warm_started=x0 is not None,
+        pid=os.getpid(),
+    )
+
