@@ -80,7 +80,8 @@ def solve_many(
     if unknown:
         from ..exceptions import did_you_mean
 
-        raise MotionoptError(f"solve_many: unknown solver option {unknown[0]!r}{did_you_mean(unknown[0], _SOLVE_OPTIONS)}")
+        hint = did_you_mean(unknown[0], _SOLVE_OPTIONS)
+        raise MotionoptError(f"solve_many: unknown solver option {unknown[0]!r}{hint}")
     if warm_start not in WARM_STARTS:
         raise MotionoptError(f"solve_many: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
     given = list(problems)

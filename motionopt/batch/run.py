@@ -13,7 +13,16 @@ from typing import Any
 from ..exceptions import MotionoptError
 from ..io_utils import atomic_write_text
 from .config import Batch
-from .dataset import FAILED_DIR, MANIFEST, MANIFEST_SCHEMA, RESULTS, read_record, result_path, write_failure, write_index
+from .dataset import (
+    FAILED_DIR,
+    MANIFEST,
+    MANIFEST_SCHEMA,
+    RESULTS,
+    read_record,
+    result_path,
+    write_failure,
+    write_index,
+)
 from .executor import WorkerPool, execute
 from .many import outcome_to_result
 from .progress import Progress
@@ -109,7 +118,8 @@ def run_batch(
         rec = read_record(outdir, it.id)
         if rec is not None and not (retry_failed and rec["status"] == 5):
             records[i] = rec
-            done[i] = Outcome(i, None if rec["status"] == 5 else problems[i].x_from_control_points(rec["control_points"]))
+            x = None if rec["status"] == 5 else problems[i].x_from_control_points(rec["control_points"])
+            done[i] = Outcome(i, x)
     skipped = len(records)
     options = {k: v for k, v in batch.solver.items()}
     counts = {"solved": 0, "failed": 0}

@@ -1,0 +1,164 @@
+"""solve_many: the same results as serial solves, on a local pool and on a Dask LocalCluster;
+warm starts; failures recorded, not fatal; a worker that dies is retried once."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+from helpers import LIFT, lift
+
+import motionopt
+from motionopt.batch import FAILED, solve_many
+from motionopt.batch.executor import WorkerPool, execute
+from motionopt.batch.warm import features, plan_warm_starts, warm_start_x
+from motionopt.batch.worker import Task, run_task
+from motionopt.problem_file import read_problem_file
+
+QF = [[0.0, 0.0], [0.3, -0.4], [-0.5, 0.6], [0.1, 0.2], [0.35, -0.3]]
+
+
+def _problems():
+    return [lift(qf=qf, tf=1.0 + 0.1 * k) for k, qf in enumerate(QF)]
+
+
+def _same(a, b) -> None:
+    assert a.x is not None and b.x is not None
+    np.testing.assert_array_equal(a.x, b.x)  # bit for bit: the same arithmetic in another process
+    assert (a.fun, a.nit, a.nfev, a.njev, a.nhev, a.status) == (b.fun, b.nit, b.nfev, b.njev, b.nhev, b.status)
+    assert a.history["fun"] == b.history["fun"]
+
+
+def test_solve_many_equals_serial_solves_in_order():
+    serial = [motionopt.solve(p) for p in _problems()]
+    parallel = solve_many(_problems(), workers=2)
+    assert len(parallel) == len(serial)
+    for a, b in zip(parallel, serial):
+        _same(a, b)
+        assert a.problem.qf.tolist() == b.problem.qf.tolist()  # in the order given
+
+
+def test_solve_many_takes_tables_and_options():
+    table = read_problem_file(LIFT)
+    table.pop("solver")
+    tables = [dict(table, qf=qf) for qf in QF[:3]]
+    got = solve_many(tables, workers=2, method="bfgs", tol=1e-3)
+    for t, r in zip(tables, got):
+        ref = motionopt.solve(lift(qf=t["qf"]), method="bfgs", tol=1e-3)
+        _same(r, ref)
+        assert r.method == "bfgs" and r.grad_norm < 1e-3
+
+
+def test_a_bad_problem_is_recorded_not_fatal():
+    table = read_problem_file(LIFT)
+    table.pop("solver")
+    tables = [dict(table, qf=QF[1]), dict(table, qf=[9.0, 0.0]), dict(table, qf=QF[2])]  # 9 rad: outside limits
+    got = solve_many(tables, workers=2)
+    assert got[1].status == FAILED and not got[1].success and got[1].x is None
+    assert "outside the limits" in got[1].message
+    _same(got[0], motionopt.solve(lift(qf=QF[1])))
+    _same(got[2], motionopt.solve(lift(qf=QF[2])))
+
+
+def test_unknown_option_and_warm_start_are_refused():
+    with pytest.raises(motionopt.MotionoptError, match="did you mean 'tol'"):
+        solve_many(_problems()[:1], tool=1e-3)
+    with pytest.raises(motionopt.MotionoptError, match="warm_start"):
+        solve_many(_problems()[:1], warm_start="closest")
+
+
+def test_warm_start_plan_is_nearest_earlier_problem():
+    problems = _problems()
+    seeds = plan_warm_starts(problems)
+    F = features(problems)
+    assert seeds[0] is None
+    for i in range(1, len(problems)):
+        d = [np.linalg.norm(F[j] - F[i]) for j in range(i)]  # brute force over the earlier ones
+        assert seeds[i] == int(np.argmin(d))
+    # features: each varied input scaled to unit spread, constant ones dropped (q0, weights here)
+    assert F.shape == (len(problems), 3) and np.allclose(F.std(axis=0), 1.0)
+
+
+def test_warm_start_moves_the_neighbours_ends():
+    a, b = lift(qf=[0.3, -0.4]), lift(qf=[0.5, -0.1], tf=1.3)
+    P = a.control_points(motionopt.solve(a).x)
+    x = warm_start_x(b, P, a.q0, a.qf)
+    Pb = b.control_points(x)
+    np.testing.assert_allclose(Pb[-1], b.qf, atol=1e-15)
+    # interior points keep the neighbour's shape: P_b − P_a is the linear blend of the end changes
+    s = np.arange(b.m)[:, None] / (b.m - 1)
+    np.testing.assert_allclose(Pb[b.free] - P[b.free], (s * (b.qf - a.qf))[b.free], atol=1e-14)
+
+
+def test_warm_started_solve_many_equals_serial_with_the_same_seeds():
+    problems = _problems()
+    seeds = plan_warm_starts(problems)
+    serial = []
+    for p, s in zip(problems, seeds):
+        x0 = None
+        if s is not None:
+            src = serial[s]
+            x0 = warm_start_x(p, src.control_points(), src.problem.q0, src.problem.qf)
+        serial.append(motionopt.solve(p, x0=x0))
+    got = solve_many(_problems(), workers=2, warm_start="nearest")
+    for a, b in zip(got, serial):
+        _same(a, b)
+    assert sum(r.nit for r in got[1:]) < sum(motionopt.solve(p).nit for p in problems[1:])
+
+
+def _die_on_index_1(task: Task):
+    """A task function whose worker process is killed (SIGKILL) while it runs problem 1."""
+    if task.index == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return run_task(task)
+
+
+def _die_once_on_index_1(task: Task):
+    if task.index == 1 and task.attempt == 0:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return run_task(task)
+
+
+class _DeadlyPool(WorkerPool):
+    def __init__(self, fn, workers):
+        super().__init__(workers)
+        self.fn = fn
+
+    def submit(self, task):
+        return self.executor.submit(self.fn, task)
+
+
+@pytest.mark.parametrize("fn, fails", [(_die_on_index_1, True), (_die_once_on_index_1, False)])
+def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
+    problems = _problems()
+    tasks = [Task(i, p.spec(), {}) for i, p in enumerate(problems)]
+    pool = _DeadlyPool(fn, 2)
+    try:
+        out = execute(tasks, pool)
+    finally:
+        pool.close()
+    assert sorted(out) == list(range(len(problems)))
+    for i, o in out.items():
+        if i == 1 and fails:
+            assert o.x is None and "died twice" in o.error
+            continue
+        assert o.error is None
+        np.testing.assert_array_equal(o.x, motionopt.solve(problems[i]).x)
+
+
+def test_dask_local_cluster_gives_the_serial_results():
+    distributed = pytest.importorskip("distributed")
+    serial = [motionopt.solve(p) for p in _problems()]
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster, timeout="60s") as client,
+    ):
+        got = solve_many(_problems(), executor=client.get_executor())
+        pids = set(client.run(os.getpid).values())
+    assert len(pids) == 2 and os.getpid() not in pids
+    for a, b in zip(got, serial):
+        _same(a, b)
