@@ -82,14 +82,15 @@ def test_warm_start_plan_is_nearest_earlier_problem():
 
 
 def test_warm_start_moves_the_neighbours_ends():
-    a, b = lift(qf=[0.3, -0.4]), lift(qf=[0.5, -0.1], tf=1.3)
+    a, b = lift(qf=[0.3, -0.4]), lift(q0=[1.2, 0.2], qf=[0.5, -0.1], tf=1.3)
     P = a.control_points(motionopt.solve(a).x)
     x = warm_start_x(b, P, a.q0, a.qf)
     Pb = b.control_points(x)
     np.testing.assert_allclose(Pb[-1], b.qf, atol=1e-15)
     # interior points keep the neighbour's shape: P_b − P_a is the linear blend of the end changes
     s = np.arange(b.m)[:, None] / (b.m - 1)
-    np.testing.assert_allclose(Pb[b.free] - P[b.free], (s * (b.qf - a.qf))[b.free], atol=1e-14)
+    blend = (1 - s) * (b.q0 - a.q0) + s * (b.qf - a.qf)
+    np.testing.assert_allclose(Pb[b.free] - P[b.free], blend[b.free], atol=1e-14)
 
 
 def test_warm_started_solve_many_equals_serial_with_the_same_seeds():

@@ -74,6 +74,9 @@ def _prepare(outdir: Path, batch: Batch, warm_start: str, robot) -> None:
                 )
     (outdir / RESULTS).mkdir(parents=True, exist_ok=True)
     (outdir / FAILED_DIR).mkdir(exist_ok=True)
+    for sub in (RESULTS, FAILED_DIR):  # temporaries of writes a killed run left half done
+        for stale in (outdir / sub).glob(".*.tmp.*"):
+            stale.unlink(missing_ok=True)
     atomic_write_text(path, json.dumps(manifest, indent=1) + "\n")
 
 

@@ -74,10 +74,11 @@ _WORKER_READY = False
 def init_worker(ignore_sigint: bool = True) -> None:
     """Set up a worker process once: BLAS single-threaded (the matrices are small and the
     cores are taken by the other workers) and, in a local pool, Ctrl-C left to the parent,
-    which stops the pool itself."""
+    which stops the pool itself (SIGTERM then simply ends a worker)."""
     global _WORKER_READY
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command line's SIGTERM-as-Ctrl-C, inherited
     if _WORKER_READY:
         return
     for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):

@@ -1,0 +1,242 @@
+"""`motionopt batch`: batch files, the output folder, load_dataset, and nothing lost when a
+worker or the whole run is killed (real subprocesses and signals)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from helpers import LIFT, ROOT, run_motionopt
+
+from motionopt import MotionoptError, load_robot
+from motionopt.batch.config import problem_id, read_batch
+from motionopt.batch.dataset import load_dataset, read_index
+
+N = 24  # problems of the subprocess batch: enough to kill it mid-way on a busy machine
+
+
+def _batch_file(tmp: Path, body: str, name: str = "batch.toml") -> Path:
+    path = tmp / name
+    path.write_text(f'problem = "{LIFT}"\n{body}', encoding="utf-8")
+    return path
+
+
+RANDOM = f"samples = {N}\nseed = 3\n[vary]\nqf = {{ range = [[-1.0, 1.0], [-1.0, 1.0]] }}\ntf = [0.8, 1.6]\n"
+
+
+# ----------------------------------------------------------------------------- batch files
+def test_random_samples_are_seeded_and_inside_their_ranges(tmp_path):
+    b = read_batch(_batch_file(tmp_path, RANDOM))
+    assert len(b.items) == N and b.columns == ["qf[shoulder]", "qf[elbow]", "tf"]
+    qf = np.array([it.table["qf"] for it in b.items])
+    tf = np.array([it.table["tf"] for it in b.items])
+    assert np.all(np.abs(qf) <= 1.0) and np.all((0.8 <= tf) & (tf <= 1.6))
+    assert qf.std(axis=0).min() > 0.3  # spread over the range, not one value
+    assert [it.id for it in read_batch(_batch_file(tmp_path, RANDOM)).items] == [it.id for it in b.items]
+    other = read_batch(_batch_file(tmp_path, RANDOM.replace("seed = 3", "seed = 4")))
+    assert not {it.id for it in other.items} & {it.id for it in b.items}
+
+
+def test_limits_keep_a_margin(tmp_path):
+    b = read_batch(_batch_file(tmp_path, "samples = 50\n[vary]\nqf = 'limits'\n"))
+    robot = load_robot(str(ROOT / "robots" / "two_link_planar.urdf"))
+    qf = np.array([it.table["qf"] for it in b.items])
+    span = robot.upper - robot.lower
+    assert np.all(qf >= robot.lower + 0.05 * span - 1e-12) and np.all(qf <= robot.upper - 0.05 * span + 1e-12)
+
+
+def test_grid_values_and_explicit_list(tmp_path):
+    body = (
+        "kind = 'grid'\n[vary]\ntf = { range = [1.0, 2.0], points = 3 }\n"
+        "qf = { joints = { elbow = [-0.5, 0.5] }, points = 2 }\n"
+        "weights = { values = [[1.0, 1.0], [2.0, 1.0]] }\n"
+        "[[problems]]\nqf = [0.25, 0.25]\ntf = 1.25\n"
+    )
+    b = read_batch(_batch_file(tmp_path, body))
+    got = sorted((it.table["tf"], tuple(it.table["qf"]), tuple(it.table["weights"])) for it in b.items[:-1])
+    want = sorted(
+        (tf, (0.0, q2), w) for tf in (1.0, 1.5, 2.0) for q2 in (-0.5, 0.5) for w in ((1.0, 1.0), (2.0, 1.0))
+    )  # shoulder stays at the base problem's qf[0] = 0
+    assert got == want
+    assert b.items[-1].table["qf"] == [0.25, 0.25] and b.items[-1].table["tf"] == 1.25
+
+
+def test_ids_hash_the_problem_not_its_spelling():
+    base = {"robot": "r.urdf", "q0": [1.0, 0.0], "qf": [0.0, 0.0], "tf": 2, "control_points": 9}
+    same = {"tf": 2.0, "control_points": 9, "qf": [0, 0], "q0": [1, 0.0], "robot": "r.urdf", "solver": {"tol": 1}}
+    assert problem_id(base) == problem_id(same)  # key order, int vs float, solver options: same problem
+    assert problem_id(base) != problem_id({**base, "tf": 2.0000000001})
+    assert len(problem_id(base)) == 12 and int(problem_id(base), 16) >= 0
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("sample = 3\n[vary]\ntf = [1, 2]\n", "unknown field 'sample'; did you mean 'samples'"),
+        ("samples = 3\n[vary]\ntff = [1, 2]\n", "unknown field 'tff'; did you mean 'tf'"),
+        ("samples = 3\n[vary]\nqf = { range = [[-9.0, 0.0], [0.0, 0.1]] }\n", "outside its limits"),
+        ("kind = 'grid'\n[vary]\ntf = [1, 2]\n", "a grid needs points"),
+        ("samples = 3\n[vary]\nqf = { joints = { elbo = [0, 1] } }\n", "unknown joint 'elbo'; did you mean 'elbow'"),
+        ("samples = 3\n[vary]\ntf = [2, 1]\n", "low > high"),
+    ],
+)
+def test_bad_batch_files_name_the_field(tmp_path, body, message):
+    with pytest.raises(MotionoptError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        read_batch(_batch_file(tmp_path, body))
+
+
+def test_cli_bad_batch_is_one_line_exit_2_nothing_written(tmp_path):
+    path = _batch_file(tmp_path, "samples = 3\n[vary]\ntff = [1, 2]\n")
+    out = tmp_path / "out"
+    r = run_motionopt("batch", path, "-o", out)
+    assert r.returncode == 2 and not out.exists()
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("motionopt: error: batch file") and "'tf'" in r.stderr
+
+
+# ----------------------------------------------------------------------------- real runs
+def _popen(batch: Path, out: Path, *extra: str) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONIOENCODING="utf-8", OPENBLAS_NUM_THREADS="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "motionopt.cli", "batch", str(batch), "-o", str(out), "--workers", "2", *extra],
+        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+
+
+def _wait_for_results(out: Path, count: int, proc: subprocess.Popen, timeout: float = 120) -> int:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        n = len(list((out / "results").glob("[!.]*.json"))) if (out / "results").is_dir() else 0
+        if n >= count or proc.poll() is not None:
+            return n
+        time.sleep(0.01)
+    raise AssertionError("the batch did not make progress")
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(entry.name))
+    return kids
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted run of the batch: every result, keyed by id."""
+    tmp = tmp_path_factory.mktemp("ref")
+    batch = _batch_file(tmp, RANDOM)
+    r = run_motionopt("batch", batch, "-o", tmp / "out", "--workers", "2", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"0 finished earlier, {N} solved and 0 failed now" in r.stdout
+    return batch, tmp / "out"
+
+
+def _complete_and_equal(out: Path, ref: Path) -> None:
+    index, want = read_index(out), read_index(ref)
+    assert len(index["id"]) == N and sorted(index["id"]) == sorted(want["id"])
+    assert set(index["status"]) == {"converged"}
+    assert len(list((out / "results").glob("[!.]*.json"))) == N and not list((out / "failed").iterdir())
+    a, b = load_dataset(out, samples=11), load_dataset(ref, samples=11)
+    order = np.argsort(a.index["id"]), np.argsort(b.index["id"])
+    np.testing.assert_array_equal(a.control_points[order[0]], b.control_points[order[1]])
+
+
+def test_killing_a_worker_loses_nothing(reference, tmp_path):
+    batch, ref = reference
+    out = tmp_path / "out"
+    proc = _popen(batch, out, "--quiet")
+    try:
+        assert _wait_for_results(out, 3, proc) < N, "finished before a worker could be killed"
+        workers = _children(proc.pid)
+        assert len(workers) >= 2
+        os.kill(workers[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, stderr
+    assert f"0 finished earlier, {N} solved and 0 failed now" in stdout  # each problem recorded once
+    _complete_and_equal(out, ref)
+
+
+def test_killing_the_run_then_rerunning_finishes_the_rest(reference, tmp_path):
+    batch, ref = reference
+    out = tmp_path / "out"
+    proc = _popen(batch, out, "--quiet")
+    try:
+        assert _wait_for_results(out, 4, proc) < N, "finished before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, with no chance to write anything
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    first = {p.name: p.stat().st_mtime_ns for p in (out / "results").glob("[!.]*.json")}
+    assert 0 < len(first) < N
+    r = run_motionopt("batch", batch, "-o", out, "--workers", "2", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{len(first)} finished earlier, {N - len(first)} solved and 0 failed now" in r.stdout
+    assert {n: (out / "results" / n).stat().st_mtime_ns for n in first} == first  # not solved again
+    assert not [p for p in (out / "results").iterdir() if p.name.startswith(".")]  # no stale temporaries
+    _complete_and_equal(out, ref)
+
+
+def test_ctrl_c_writes_the_index_and_exits_130(reference, tmp_path):
+    batch, ref = reference
+    out = tmp_path / "out"
+    proc = _popen(batch, out)
+    try:
+        assert _wait_for_results(out, 3, proc) < N, "finished before it could be interrupted"
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends: the whole process group
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stdout and "rerun the same command" in stdout and "Traceback" not in stderr
+    index = read_index(out)
+    files = {p.stem for p in (out / "results").glob("[!.]*.json")}
+    assert set(index["id"]) == files and 0 < len(files) < N
+    assert not _children(proc.pid)
+    r = run_motionopt("batch", batch, "-o", out, "--workers", "2", "--quiet", timeout=300)
+    assert r.returncode == 0 and f"{len(files)} finished earlier" in r.stdout
+    _complete_and_equal(out, ref)
+
+
+def test_another_batch_in_the_same_folder_is_refused(reference, tmp_path):
+    batch, ref = reference
+    r = run_motionopt("batch", batch, "-o", ref, "--warm-start", "none")
+    assert r.returncode == 2 and "holds another batch" in r.stderr
+
+
+def test_load_dataset_samples_the_motions(reference):
+    _, ref = reference
+    ds = load_dataset(ref, samples=21)
+    n = len(ds)
+    assert n == N and ds.q.shape == (n, 21, 2) and ds.control_points.shape == (n, 9, 2) and ds.t.shape == (n, 21)
+    qf = np.stack([ds.index["qf[shoulder]"], ds.index["qf[elbow]"]], axis=1)
+    np.testing.assert_allclose(ds.q[:, -1], qf, atol=1e-12)
+    np.testing.assert_allclose(ds.q[:, 0], np.tile([np.pi / 2, 0.0], (n, 1)), atol=1e-12)
+    np.testing.assert_allclose(ds.t[:, -1], ds.index["tf"], rtol=1e-15)
+    np.testing.assert_allclose(ds.v[:, [0, -1]], 0.0, atol=1e-10)  # rest to rest
+    robot = load_robot(str(ROOT / "robots" / "two_link_planar.urdf"))
+    data = robot.model.createData()
+    for k in (0, n // 2, n - 1):
+        for j in (0, 7, 20):
+            tau = pin.rnea(robot.model, data, ds.q[k, j], ds.v[k, j], ds.a[k, j])
+            np.testing.assert_allclose(ds.tau[k, j], tau, rtol=1e-10, atol=1e-10)
+    # J in the index is the quadrature of ½∫τᵀτ dt: check it against the sampled torques
+    ds_fine = load_dataset(ref, samples=2001)
+    J = [0.5 * np.trapezoid((ds_fine.tau[k] ** 2).sum(axis=1), ds_fine.t[k]) for k in range(3)]
+    np.testing.assert_allclose(J, ds.index["J"][:3], rtol=1e-4)
