@@ -9,6 +9,7 @@ Data flows one way: robot → dynamics → spline → problem → solvers → re
     motionopt.replay(result, html="ur5.html")
 """
 
+from .batch import load_dataset, solve_many
 from .dynamics import (
     SecondOrderContraction,
     rnea,
@@ -39,6 +40,7 @@ __all__ = [
     "Trajectory",
     "compare",
     "example_robot_names",
+    "load_dataset",
     "load_problem",
     "load_result",
     "load_robot",
@@ -49,4 +51,5 @@ __all__ = [
     "rnea_second_order_derivatives",
     "save_result",
     "solve",
+    "solve_many",
 ]
