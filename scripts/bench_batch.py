@@ -1,0 +1,121 @@
+"""Many solves at once: the local process pool (1 and 2 workers), a Dask LocalCluster with 2
+worker processes, and nearest-neighbour warm starts, on the 40 TALOS-arm reaching problems of
+robots/talos_arm_batch.toml (qf uniform inside the joint limits).
+
+    .venv/bin/python scripts/bench_batch.py [--repeats 3] [--samples 40]
+
+Every timed run is one ``solve_many`` call (pool start-up included; the Dask cluster is started
+once, outside the timings, as a user's cluster would be). The runs are interleaved, repeated, and
+the medians compared; the load average before and after is printed because on a shared 2-core
+machine other processes take cores from the second worker. Every result is checked bit for bit
+against the serial in-process solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import ROOT, source_state, thread_settings  # noqa: E402
+
+import motionopt  # noqa: E402
+from motionopt.batch.config import read_batch  # noqa: E402
+from motionopt.batch.worker import build_problem  # noqa: E402
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _identical(a, b) -> bool:
+    return all(
+        x.x is not None and np.array_equal(x.x, y.x) and x.nit == y.nit and x.fun == y.fun for x, y in zip(a, b)
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--samples", type=int, default=40)
+    ap.add_argument("--no-dask", action="store_true")
+    args = ap.parse_args()
+    batch = read_batch(ROOT / "robots" / "talos_arm_batch.toml")
+    tables = [it.table for it in batch.items[: args.samples]]
+    options = dict(batch.solver)
+    print(f"# bench_batch: {len(tables)} talos_arm problems, {options}")
+    print(f"{source_state()}; {thread_settings()}; {os.cpu_count()} CPUs; load average {os.getloadavg()}")
+
+    t_serial, serial = _timed(lambda: [motionopt.solve(build_problem(t), **options) for t in tables])
+    print(f"serial in-process: {t_serial:.2f} s, mean iterations {np.mean([r.nit for r in serial]):.2f}")
+
+    cluster = client = None
+    if not args.no_dask:
+        import distributed
+
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                           dashboard_address=None)  # fmt: skip
+        client = distributed.Client(cluster)
+        executor = client.get_executor()
+        t_cold, first = _timed(lambda: motionopt.solve_many(tables, executor=executor, **options))
+        print(f"dask, first run (imports and robot loading in the workers): {t_cold:.2f} s")
+        assert _identical(first, serial), "dask results differ from the serial solves"
+
+    runs: dict[str, list[float]] = {"pool 1 worker": [], "pool 2 workers": [], "dask 2 workers": [],
+                                    "pool 2 workers, warm start": []}  # fmt: skip
+    warm = None
+    for _ in range(args.repeats):
+        t, res = _timed(lambda: motionopt.solve_many(tables, workers=1, **options))
+        assert _identical(res, serial)
+        runs["pool 1 worker"].append(t)
+        t, res = _timed(lambda: motionopt.solve_many(tables, workers=2, **options))
+        assert _identical(res, serial)
+        runs["pool 2 workers"].append(t)
+        if client is not None:
+            t, res = _timed(lambda: motionopt.solve_many(tables, executor=executor, **options))
+            assert _identical(res, serial)
+            runs["dask 2 workers"].append(t)
+        t, warm = _timed(lambda: motionopt.solve_many(tables, workers=2, warm_start="nearest", **options))
+        runs["pool 2 workers, warm start"].append(t)
+    if client is not None:
+        client.close()
+        cluster.close()
+    med = {k: statistics.median(v) for k, v in runs.items() if v}
+    print(f"load average after: {os.getloadavg()}")
+    print("\n| run | median wall time [s] | all runs [s] |\n|---|---|---|")
+    for k, v in runs.items():
+        if v:
+            print(f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
+    print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x")
+    if "dask 2 workers" in med:
+        print(f"dask 2 workers / pool 2 workers: {med['dask 2 workers'] / med['pool 2 workers']:.2f}x")
+    print("results of every pool and dask run identical (bit for bit) to the serial solves: yes")
+    cold_it = np.array([r.nit for r in serial], dtype=float)
+    warm_it = np.array([r.nit for r in warm], dtype=float)
+    jc, jw = np.array([r.fun for r in serial]), np.array([r.fun for r in warm])
+    both = np.array([r.success for r in warm]) & np.array([r.success for r in serial])
+    lower, higher = int(np.sum(both & (jw < jc - 1e-6))), int(np.sum(both & (jw > jc + 1e-6)))
+    print(
+        f"warm start nearest: mean iterations {warm_it.mean():.2f} vs {cold_it.mean():.2f} cold "
+        f"({100 * (1 - warm_it.mean() / cold_it.mean()):.0f} % fewer; the first problem starts cold); converged "
+        f"{int(sum(r.success for r in warm))}/{len(warm)} vs {int(sum(r.success for r in serial))}/{len(serial)}; "
+        f"mean J {jw.mean():.4g} vs {jc.mean():.4g} cold; J lower / higher / equal (±1e-6) than cold: "
+        f"{lower} / {higher} / {int(both.sum()) - lower - higher}"
+    )
+    print(f"warm start, 2 workers / cold, 2 workers: {med['pool 2 workers, warm start'] / med['pool 2 workers']:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
