@@ -67,6 +67,81 @@ def _batch(args) -> int:
     return EXIT_OK if (status == "converged").all() else EXIT_NOT_CONVERGED
 
 
+def _sweep(args) -> int:
+    import csv
+    import io
+
+    from ..io_utils import atomic_write_text
+    from ..problem_file import read_problem_file
+    from .progress import Progress
+    from .sweep import LIMIT_KINDS, format_sweep, parse_range, plot_sweep, sweep
+
+    given = [(f, v) for f, v in (("tf", args.tf), *([tuple(args.vary.split("=", 1))] if args.vary else [])) if v]
+    if args.vary and "=" not in args.vary:
+        raise MotionoptError(f"--vary expects FIELD=START:STOP:COUNT, got {args.vary!r}")
+    if len(given) != 1:
+        raise MotionoptError("give one of --tf START:STOP:COUNT or --vary FIELD=START:STOP:COUNT")
+    field, spec = given[0]
+    values = parse_range(spec, "tf" if field == "tf" else "vary")
+    out = _check_outdir(args.out_dir)
+    table = read_problem_file(args.problem)
+    solver = dict(table.pop("solver", {}))
+    solver.update({k: v for k, v in (("method", args.method), ("tol", args.tol), ("max_iter", args.max_iter)) if v})
+    progress = Progress(len(values), "sweep", quiet=args.quiet, unit="point")
+
+    def on_point(p):
+        progress.update(1, note=f"{field} = {p.value:g}")
+
+    try:
+        points = sweep(table, field, values, solver_options=solver, also_linear=args.also_linear, on_point=on_point)
+    finally:
+        progress.close()
+    unit = "s" if field == "tf" else ""
+    text = format_sweep(field, points, unit)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "points").mkdir(exist_ok=True)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([field, "J", "iterations", "start", "status", *(f"{k}_use" for k in LIMIT_KINDS),
+                *(f"{k}_joint" for k in LIMIT_KINDS), "result"])  # fmt: skip
+    for k, p in enumerate(points):
+        name = ""
+        if p.result is not None:
+            name = f"points/{k:03d}_{field}_{p.value:g}.json"
+            p.result.save(out / name)
+        w.writerow([repr(p.value), repr(p.result.fun) if p.result else "nan", p.result.nit if p.result else 0, p.start,
+                    ("converged" if p.result.success else "not_converged") if p.result else f"failed: {p.error}",
+                    *(repr(p.limits[k][0]) if p.limits else "nan" for k in LIMIT_KINDS),
+                    *(p.limits[k][1] if p.limits else "" for k in LIMIT_KINDS), name])  # fmt: skip
+    atomic_write_text(out / "sweep.csv", buf.getvalue())
+    atomic_write_text(out / "sweep.md", text + "\n")
+    plot_sweep(field, points, out / "sweep.png", title=f"{Path(args.problem).stem}: J against {field}", unit=unit)
+    print(text)
+    print(f"wrote {out}/: sweep.md, sweep.csv, sweep.png, points/*.json")
+    return EXIT_OK if all(p.result is not None and p.result.success for p in points) else EXIT_NOT_CONVERGED
+
+
+def _export(args) -> int:
+    from ..results import load_result
+    from .export import export_csv
+
+    if not args.csv:
+        raise MotionoptError("give --csv OUT.csv (where to write the samples)")
+    target = Path(args.csv)
+    if target.suffix.lower() != ".csv":
+        raise MotionoptError(f"--csv {args.csv!r} must end in .csv")
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise MotionoptError(f"cannot write --csv {args.csv}: directory {parent} does not exist")
+    if target.resolve() == Path(args.result).resolve():
+        raise MotionoptError(f"--csv {args.csv} would overwrite the input file")
+    result = load_result(args.result)
+    path = export_csv(result, target, rate=args.rate)
+    if not args.quiet:
+        print(f"wrote {path} ({args.rate:g} Hz, {result.problem.tf:g} s)")
+    return EXIT_OK
+
+
 def add_commands(sub) -> None:
     """Register the subcommands on the ``motionopt`` parser's subparsers."""
     p = sub.add_parser(
@@ -85,4 +160,34 @@ def add_commands(sub) -> None:
     p.add_argument("--retry-failed", action="store_true", help="solve again the problems recorded as failed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_batch)
+
+    p = sub.add_parser(
+        "sweep",
+        help="optimal effort against tf (or another scalar field), by continuation",
+        description="Solve a problem at a range of values of one scalar field, each point warm-started from "
+        "the previous one; write a table, a CSV, a plot of J and the largest use of each limit, and each result.",
+    )
+    p.add_argument("problem", help="problem file (TOML)")
+    p.add_argument("--tf", metavar="START:STOP:COUNT", help="durations [s], e.g. 0.5:3.0:11, or a,b,c")
+    p.add_argument("--vary", metavar="FIELD=START:STOP:COUNT", help="another scalar field of the problem")
+    p.add_argument("--method", choices=["newton", "bfgs", "steepest", "hybrid"], help="default: the file's")
+    p.add_argument("--tol", type=float, help="stop when |grad J| < tol (default: the file's, else 1e-2)")
+    p.add_argument("--max-iter", type=int, help="iteration cap per point")
+    p.add_argument("--also-linear", action="store_true",
+                   help="also solve each point from the linear guess and keep the lower J (2x the work)")
+    p.add_argument("-o", "--out-dir", default="out/sweep", help="where the outputs go (default out/sweep)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
+
+    p = sub.add_parser(
+        "export",
+        help="write a result as CSV at a fixed rate (t, q, qd, qdd, tau of every joint)",
+        description="Sample a result at a fixed rate and write t, q, qd, qdd, tau of every joint of the robot "
+        "(locked joints as constants, in the robot's joint order) with a header of names and units.",
+    )
+    p.add_argument("result", help="result file (JSON)")
+    p.add_argument("--csv", metavar="OUT.csv", help="the CSV to write")
+    p.add_argument("--rate", type=float, default=500.0, help="samples per second (default 500)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_export)
 
