@@ -291,10 +291,11 @@ def read_batch(path: str | os.PathLike) -> Batch:
     extra = doc.get("solver", {})
     if not isinstance(extra, dict):
         raise _err(where, "[solver] must be a table")
-    from ..problem_file import SOLVER_FIELDS, _check_fields
+    from ..spec import SolverOptions
 
-    _check_fields(extra, SOLVER_FIELDS, f"{where} [solver]")
+    SolverOptions.from_dict(extra, where=f"{where} [solver]")
     solver.update(extra)
+    solver = SolverOptions.from_dict(solver, where=f"{where} [solver]").to_dict()
     robot = worker_robot(base)
     vary = doc.get("vary", {})
     if not isinstance(vary, dict):

@@ -14,7 +14,6 @@ import os
 import signal
 import traceback
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -26,7 +25,7 @@ __all__ = ["Outcome", "Task", "init_worker", "run_task", "worker_robot"]
 # the fields of a SolveResult a worker sends back beside x, jac and the history
 RESULT_FIELDS = (
     "fun", "grad_norm", "nit", "nfev", "njev", "nhev", "success", "status", "message",
-    "method", "line_search", "tol", "time", "interrupted",
+    "method", "line_search", "tol", "options", "time", "interrupted",
 )  # fmt: skip
 
 
@@ -89,11 +88,10 @@ def init_worker(ignore_sigint: bool = True) -> None:
     _WORKER_READY = True
 
 
-@lru_cache(maxsize=8)
 def _load(source: str, lock: tuple[tuple[str, float], ...], fixed_base: bool):
-    from ..robot import load_robot
+    from ..pickling import load_robot_memoized  # one memo per process, shared with unpickled robots
 
-    return load_robot(source, lock=dict(lock) or None, fixed_base=fixed_base)
+    return load_robot_memoized(source, lock, fixed_base)
 
 
 def robot_key(spec: dict[str, Any]) -> tuple[str, tuple[tuple[str, float], ...], bool]:
@@ -136,7 +134,7 @@ def run_task(task: Task) -> Outcome:
         task.index,
         np.asarray(result.x, dtype=float),
         jac=None if result.jac is None else np.asarray(result.jac, dtype=float),
-        fields={k: result[k] for k in RESULT_FIELDS},
+        fields={k: result[k] for k in RESULT_FIELDS if k in result},
         history=result.history,
         warm_started=x0 is not None,
         pid=os.getpid(),

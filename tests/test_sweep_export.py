@@ -1,0 +1,142 @@
+"""motionopt sweep (continuation), motionopt export (CSV), and the plain progress lines."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from helpers import LIFT, ROOT, lift, run_motionopt
+
+import motionopt
+from motionopt.batch.export import export_csv, sample_times
+from motionopt.batch.progress import Progress
+from motionopt.batch.sweep import limit_use, sweep
+from motionopt.batch.warm import warm_start_x
+from motionopt.problem_file import read_problem_file
+
+
+def _table():
+    t = read_problem_file(LIFT)
+    t.pop("solver")
+    return t
+
+
+def test_sweep_is_continuation_from_the_neighbour():
+    values = [0.8, 1.0, 1.25]
+    points = sweep(_table(), "tf", values)
+    prev = None
+    for v, p in zip(values, points):
+        problem = lift(tf=v)
+        x0 = None if prev is None else warm_start_x(problem, prev.control_points(), prev.problem.q0, prev.problem.qf)
+        ref = motionopt.solve(problem, x0=x0)
+        np.testing.assert_array_equal(p.result.x, ref.x)
+        assert p.result.success and p.start == ("linear" if prev is None else "neighbour")
+        prev = ref
+    assert points[1].result.nit < motionopt.solve(lift(tf=1.0)).nit  # the neighbour is a better start
+
+
+def test_also_linear_keeps_the_lower_minimum():
+    values = [1.75, 2.0]
+    cont = sweep(_table(), "tf", values)
+    both = sweep(_table(), "tf", values, also_linear=True)
+    cold = motionopt.solve(lift(tf=2.0))
+    assert both[1].result.fun == min(cont[1].result.fun, cold.fun)
+    assert both[1].result.fun < cont[1].result.fun - 1.0  # on this problem continuation stays on a worse branch
+
+
+def test_limit_use_against_a_dense_sample():
+    problem = lift(tf=0.6)
+    x = motionopt.solve(problem).x
+    use = limit_use(problem, x)
+    traj = problem.sample(x, 20001)
+    r = problem.robot
+    effort = np.abs(traj.tau) / r.effort_limit
+    velocity = np.abs(traj.v) / r.velocity_limit
+    position = np.abs(traj.q - (r.upper + r.lower) / 2) / ((r.upper - r.lower) / 2)
+    for kind, dense in (("effort", effort), ("velocity", velocity), ("position", position)):
+        j = int(np.argmax(dense.max(axis=0)))
+        assert use[kind][1] == r.joint_names[j]
+        assert use[kind][0] == pytest.approx(dense.max(), rel=1e-3)  # 400 samples against 20001
+
+
+def test_sweep_command_writes_table_csv_plot(tmp_path):
+    out = tmp_path / "sw"
+    r = run_motionopt("sweep", LIFT, "--tf", "0.8:1.2:3", "-o", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("| converged |") == 3 and "max effort use" in r.stdout
+    for name in ("sweep.md", "sweep.csv", "sweep.png"):
+        assert (out / name).stat().st_size > 0
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 4 and rows[0].startswith("tf,J,iterations,start,status")
+    saved = motionopt.load_result(out / rows[2].split(",")[-1])
+    assert saved.problem.tf == 1.0
+    bad = run_motionopt("sweep", LIFT, "--tf", "0.5:3", "-o", out)
+    assert bad.returncode == 2 and bad.stderr.startswith("motionopt: error: --tf expects START:STOP:COUNT")
+
+
+def test_export_csv_samples_every_joint(tmp_path):
+    result = motionopt.solve(lift(tf=0.9))
+    path = export_csv(result, tmp_path / "m.csv", rate=500)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    header = lines[0].split(",")
+    assert header == ["t [s]", "q[shoulder] [rad]", "q[elbow] [rad]", "qd[shoulder] [rad/s]", "qd[elbow] [rad/s]",
+                      "qdd[shoulder] [rad/s²]", "qdd[elbow] [rad/s²]", "tau[shoulder] [N·m]", "tau[elbow] [N·m]"]
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (451, 9)  # 0.9 s at 500 Hz, both ends
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 500, rtol=1e-9)
+    traj = result.sample(data[:, 0])
+    np.testing.assert_array_equal(data[:, 1:3], traj.q)
+    robot = result.problem.robot
+    d = robot.model.createData()
+    for k in (0, 100, 450):
+        tau = pin.rnea(robot.model, d, data[k, 1:3], data[k, 3:5], data[k, 5:7])
+        np.testing.assert_allclose(data[k, 7:9], tau, rtol=1e-10, atol=1e-10)
+    assert sample_times(1.0005, 1000)[-2:].tolist() == [1.0, 1.0005]  # tf itself is the last sample
+
+
+def test_export_includes_locked_joints_in_robot_order(tmp_path):
+    problem = motionopt.load_problem(ROOT / "robots" / "talos_arm_reach.toml", lock={"arm_left_4_joint": -0.7},
+                                     qf=[0.5, 0.5, 0.5, 0.5, 0.5, -0.5], control_points=6)  # fmt: skip
+    result = motionopt.solve(problem, max_iter=2)
+    path = export_csv(result, tmp_path / "m.csv", rate=100)
+    header = path.read_text(encoding="utf-8").splitlines()[0].split(",")
+    full = motionopt.load_robot("talos_arm")
+    assert header[1 : 1 + full.nv] == [f"q[{n}] [rad]" for n in full.joint_names]
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    n, j4 = full.nv, full.joint_names.index("arm_left_4_joint")
+    q, v, a, tau = (data[:, 1 + k * n : 1 + (k + 1) * n] for k in range(4))
+    assert np.all(q[:, j4] == -0.7) and np.all(v[:, j4] == 0) and np.all(a[:, j4] == 0)
+    free = [k for k in range(n) if k != j4]
+    np.testing.assert_array_equal(q[:, free], result.sample(data[:, 0]).q)
+    d = full.model.createData()
+    for k in (0, len(data) // 2, len(data) - 1):  # the locked joint's column: the torque that holds it
+        ref = pin.rnea(full.model, d, full.to_pinocchio(q[k]), v[k], a[k])
+        np.testing.assert_allclose(tau[k], ref, rtol=1e-9, atol=1e-9)
+    assert abs(tau[:, j4]).max() > 1e-3
+
+
+def test_export_command_errors_are_one_line(tmp_path):
+    r = run_motionopt("export", tmp_path / "missing.json", "--csv", tmp_path / "o.csv")
+    assert r.returncode == 2 and r.stderr.startswith("motionopt: error: result file not found")
+    r = run_motionopt("export", tmp_path / "missing.json")
+    assert r.returncode == 2 and "--csv" in r.stderr
+
+
+def test_plain_progress_every_ten_percent():
+    s = io.StringIO()
+    p = Progress(20, "batch", stream=s)
+    for _ in range(20):
+        p.update()
+    lines = s.getvalue().splitlines()
+    assert [ln.split()[1] for ln in lines] == [f"{k}/20" for k in range(2, 21, 2)]
+    assert all("ETA" in ln and "problem/s" in ln for ln in lines)
+    s = io.StringIO()
+    p = Progress(20, "batch", stream=s, initial=5)  # resumed: 25 % done already, next line at 30 %
+    p.update()
+    assert s.getvalue().startswith("batch: 6/20 (30%)")
+    s = io.StringIO()
+    q = Progress(20, "batch", stream=s, quiet=True)
+    q.update(20)
+    assert s.getvalue() == ""
