@@ -283,7 +283,7 @@ class MotionProblem:
             if spec.base_dir is not None and not Path(source).is_absolute():
                 beside = Path(spec.base_dir) / source
                 if beside.exists() or source.lower().endswith((".urdf", ".xml")) or os.sep in source:
-                    source = str(beside)
+                    source = str(beside.resolve())
             robot = load_robot(source, lock=dict(spec.lock) or None, fixed_base=spec.fixed_base)
         initial = spec.initial
         if not isinstance(initial, str):

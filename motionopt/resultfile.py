@@ -6,7 +6,8 @@ problem (its :class:`~motionopt.spec.ProblemSpec` table), the method and its opt
 (the :class:`~motionopt.spec.SolverOptions` table), J, ‖g‖, iterations, success, status,
 message, evaluation counts, the control points ``(m, nv)``, knots, degree, tf and the
 iteration history. ``RESULT.npz`` holds ``t (T,)`` [s], ``q, v, a, tau (T, nv)`` and
-``joint_names (nv,)``, sampled at 100 Hz: T = round(100·tf) + 1 evenly spaced instants from
+``joint_names (nv,)``, ``locked_joint_names (k,)`` and ``locked_q (k,)`` (joints locked at
+load time and their values), sampled at 100 Hz: T = round(100·tf) + 1 evenly spaced instants from
 0 to tf (spacing exactly 10 ms where tf is a multiple of 10 ms; at least 2 samples, at most
 100 001: motions longer than 1000 s are sampled more coarsely). Floats are written with
 ``repr`` precision, so saving and loading round-trips exactly. Every file is written
@@ -54,14 +55,28 @@ def trajectory_path(path: str | os.PathLike) -> Path:
     return Path(path).with_suffix(".npz")
 
 
-def result_to_dict(result) -> dict:
-    """The JSON document of a result."""
+def portable_robot(source: str, path: str | os.PathLike | None) -> str:
+    """The robot as a result file at ``path`` names it: a URDF path relative to the file's
+    folder (a results folder moves with its robots), an example-robot-data name as it is."""
+    if path is None or not os.path.isabs(source) or not os.path.isfile(source):
+        return source
+    try:
+        return os.path.relpath(source, Path(path).resolve().parent)
+    except ValueError:  # another drive
+        return source
+
+
+def result_to_dict(result, path: str | os.PathLike | None = None) -> dict:
+    """The JSON document of a result (to be written at ``path``: its URDF path is stored relative
+    to it, and the absolute one under ``robot.source`` as a fallback)."""
     p = result.problem
+    problem = p.to_spec().to_dict()
+    problem["robot"] = portable_robot(problem["robot"], path)
     return {
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
-        "problem": p.to_spec().to_dict(),
-        "robot": {"name": p.robot.name, "joint_names": p.robot.joint_names},
+        "problem": problem,
+        "robot": {"name": p.robot.name, "joint_names": p.robot.joint_names, "source": p.robot.source},
         "method": result.method,
         "options": _options(result),
         "fun": result.fun,
@@ -86,11 +101,15 @@ def result_to_dict(result) -> dict:
 def save_result(result, path: str | os.PathLike) -> tuple[Path, Path]:
     """Write ``path`` (JSON) and :func:`trajectory_path` (NPZ); returns both paths."""
     path = Path(path)
-    doc = json.dumps(result_to_dict(result), indent=1, allow_nan=True)
+    doc = json.dumps(result_to_dict(result, path), indent=1, allow_nan=True)
     p = result.problem
     traj = p.sample(result.x, npz_samples(p.tf))
     buf = io.BytesIO()
-    np.savez(buf, t=traj.t, q=traj.q, v=traj.v, a=traj.a, tau=traj.tau, joint_names=np.array(p.robot.joint_names))
+    locked = dict(p.robot.locked)  # joints fixed at load time: their names and values [rad or m]
+    np.savez(
+        buf, t=traj.t, q=traj.q, v=traj.v, a=traj.a, tau=traj.tau, joint_names=np.array(p.robot.joint_names),
+        locked_joint_names=np.array(list(locked), dtype=str), locked_q=np.array(list(locked.values()), dtype=float),
+    )  # fmt: skip
     npz = trajectory_path(path)
     try:
         atomic_write_bytes(npz, buf.getvalue())

@@ -5,6 +5,7 @@ a :class:`~motionopt.solvers.result.SolveResult` with its problem rebuilt.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -76,8 +77,13 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
     for key in ("tol", "line_search"):
         if key not in doc["options"]:
             raise MotionoptError(f"result file {path} is corrupt or incomplete: field 'options.{key}' is missing")
-    spec = ProblemSpec.from_dict(doc["problem"], where=f"result file {path}: problem", source=str(path))
+    here = str(path.resolve().parent)  # a URDF path in a result file is relative to the file
+    spec = ProblemSpec.from_dict(doc["problem"], where=f"result file {path}: problem", base_dir=here, source=str(path))
     saved_robot = doc.get("robot") if isinstance(doc.get("robot"), dict) else {}
+    fallback = saved_robot.get("source")
+    moved = not os.path.isabs(spec.robot) and not os.path.exists(os.path.join(here, spec.robot))
+    if moved and isinstance(fallback, str) and os.path.isfile(fallback):  # the folder moved without its robot
+        spec = dataclasses.replace(spec, robot=fallback)
     if robot is not None and saved_robot.get("joint_names", robot.joint_names) != robot.joint_names:
         raise MotionoptError(
             f"result file {path} is a motion of robot {saved_robot.get('name')!r}, not of {robot.name!r} "

@@ -8,6 +8,7 @@ the same times; the same code on the same inputs, so also exact.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +73,9 @@ def test_json_document_contents(tmp_path, result):
     doc = json.loads(path.read_text(encoding="utf-8"))
     assert doc["schema"] == SCHEMA
     p = result.problem
-    assert doc["problem"] == p.spec()
+    # the URDF path is stored relative to the result file, the absolute one beside it
+    assert doc["problem"] == {**p.spec(), "robot": os.path.relpath(p.robot.source, tmp_path)}
+    assert doc["robot"]["source"] == p.robot.source and os.path.isabs(p.robot.source)
     assert np.array(doc["control_points"]).shape == (p.m, p.nv)
     np.testing.assert_array_equal(doc["knots"], p.basis.knots)
     assert doc["degree"] == p.degree and doc["tf"] == p.tf

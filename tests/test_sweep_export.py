@@ -140,3 +140,42 @@ def test_plain_progress_every_ten_percent():
     q = Progress(20, "batch", stream=s, quiet=True)
     q.update(20)
     assert s.getvalue() == ""
+
+
+def test_a_results_folder_moves_with_its_robot(tmp_path):
+    import json
+    import shutil
+
+    project = tmp_path / "project"
+    (project / "robots").mkdir(parents=True)
+    (project / "out").mkdir()
+    shutil.copy(ROOT / "robots" / "two_link_planar.urdf", project / "robots")
+    table = _table()
+    table["robot"] = str(project / "robots" / "two_link_planar.urdf")
+    result = motionopt.solve(motionopt.problem_file.problem_from_dict(table))
+    result.save(project / "out" / "r.json")
+    doc = json.loads((project / "out" / "r.json").read_text())
+    assert doc["problem"]["robot"] == "../robots/two_link_planar.urdf"
+    moved = tmp_path / "elsewhere"
+    project.rename(moved)  # the whole folder: the relative path still finds the robot
+    back = motionopt.load_result(moved / "out" / "r.json")
+    assert back.problem.robot.source == str(moved / "robots" / "two_link_planar.urdf")
+    np.testing.assert_array_equal(back.x, result.x)
+    assert back.fun == result.fun
+    # moving only the results (the robot stays): the absolute path saved beside it is used
+    (moved / "robots").rename(project.parent / "robots_kept")
+    doc["robot"]["source"] = str(project.parent / "robots_kept" / "two_link_planar.urdf")
+    (moved / "out" / "r.json").write_text(json.dumps(doc))
+    assert motionopt.load_result(moved / "out" / "r.json").problem.robot.source == doc["robot"]["source"]
+
+
+def test_npz_carries_locked_joints(tmp_path):
+    problem = motionopt.load_problem(ROOT / "robots" / "talos_arm_reach.toml", lock={"arm_left_4_joint": -0.7},
+                                     qf=[0.5, 0.5, 0.5, 0.5, 0.5, -0.5], control_points=6)  # fmt: skip
+    motionopt.solve(problem, max_iter=1).save(tmp_path / "r.json")
+    with np.load(tmp_path / "r.npz") as z:
+        assert z["locked_joint_names"].tolist() == ["arm_left_4_joint"] and z["locked_q"].tolist() == [-0.7]
+        assert z["q"].shape[1] == 6 and "arm_left_4_joint" not in z["joint_names"].tolist()
+    motionopt.solve(lift(), max_iter=1).save(tmp_path / "l.json")
+    with np.load(tmp_path / "l.npz") as z:
+        assert z["locked_joint_names"].shape == (0,) and z["locked_q"].shape == (0,)
