@@ -22,7 +22,19 @@ from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
 from .robot import Robot, load_robot
-from .spec import BOUNDARIES, CONTROL_POINTS, DEGREE, HESSIAN, HESSIANS, INITIAL, QUADRATURE, TF, ProblemSpec
+from .spec import (
+    BOUNDARIES,
+    CONTROL_POINTS,
+    DEGREE,
+    HESSIAN,
+    HESSIANS,
+    INITIAL,
+    LIMIT_CHECK_SAMPLES,
+    QUADRATURE,
+    SAMPLES,
+    TF,
+    ProblemSpec,
+)
 from .spline import SplineBasis
 
 __all__ = ["MotionProblem", "ProblemEvaluation", "Trajectory"]
@@ -249,7 +261,7 @@ class MotionProblem:
         return self.evaluate(x).hessian
 
     # ---- sampling -----------------------------------------------------------------------
-    def sample(self, x: np.ndarray, t: np.ndarray | int = 200) -> Trajectory:
+    def sample(self, x: np.ndarray, t: np.ndarray | int = SAMPLES) -> Trajectory:
         """The motion of x at times ``t (T,)`` [s] (or at ``t`` evenly spaced times)."""
         if np.ndim(t) == 0:
             t = np.linspace(0.0, self.tf, int(t))
@@ -259,7 +271,7 @@ class MotionProblem:
         q, v, a = B @ P, dB @ P, ddB @ P
         return Trajectory(t, q, v, a, rnea(self.robot, q, v, a))
 
-    def limit_violation(self, x: np.ndarray, samples: int = 400) -> tuple[float, str | None]:
+    def limit_violation(self, x: np.ndarray, samples: int = LIMIT_CHECK_SAMPLES) -> tuple[float, str | None]:
         """Largest excursion of the motion beyond the position limits [rad or m] and its joint.
 
         Only q0 and qf are checked against the limits when the problem is built; the

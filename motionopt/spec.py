@@ -56,6 +56,17 @@ DEFAULT_MAX_ITER = {"newton": 200, "hybrid": 200, "bfgs": 1000, "steepest": 5000
 # the paper's study (`motionopt compare`): steepest descent is capped lower, it never converges
 STUDY_MAX_ITER = {"steepest": 1000}
 
+# ---- line searches (Nocedal & Wright §3.1: c2 = 0.9 for Newton and quasi-Newton steps, 0.1 for
+# steepest descent, whose steps are poorly scaled) -------------------------------------------
+WOLFE_C1 = 1e-4  # sufficient decrease
+WOLFE_C2 = 0.9  # curvature, newton / bfgs / hybrid
+WOLFE_C2_STEEPEST = 0.1  # curvature, steepest descent
+
+# ---- sampling --------------------------------------------------------------------------
+SAMPLES = 200  # evenly spaced times of problem.sample(x) / result.sample() when none are given
+LIMIT_CHECK_SAMPLES = 400  # times at which the motion is checked against the position limits
+CHECK_SAMPLES = 5  # random states of `motionopt check`
+
 # ---- outputs ---------------------------------------------------------------------------
 NPZ_RATE = 100  # [Hz] sampling rate of the trajectory NPZ beside a result JSON
 NPZ_MAX_SAMPLES = 100_001  # at most (100 Hz up to tf = 1000 s; longer motions more coarsely)
@@ -179,6 +190,11 @@ class ProblemSpec:
             raise MotionoptError(f"{where}: field 'robot' is empty; give a URDF path or an example-robot-data name")
         SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")
         kw: dict[str, Any] = {k: v for k, v in table.items() if k != "solver"}
+        for key in ("q0", "qf"):
+            if isinstance(kw[key], str) and kw[key] != "neutral":
+                raise MotionoptError(f'{where}: field {key!r} must be a list of numbers or "neutral", got {kw[key]!r}')
+        if isinstance(kw.get("initial"), str) and kw["initial"] != INITIAL:
+            raise MotionoptError(f'{where}: field \'initial\' must be "linear" or a list of control points')
         if "boundary" in kw:
             _choice(where, "boundary", kw["boundary"], BOUNDARIES)
         if "hessian" in kw:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -151,3 +152,104 @@ def test_bad_input_exits_2_with_one_line():
     proc = run("optimize", "robots/does_not_exist.toml", expect=2)
     err = proc.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("motionopt: error:") and "not found" in err[0]
+
+
+# --------------------------------------------------------------------------- defects pinned
+SLIDER_URDF = """<?xml version="1.0"?>
+<robot name="slider_pendulum">
+  <link name="base"/>
+  <link name="cart">
+    <inertial><origin xyz="0 0 0"/><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <link name="pole">
+    <inertial><origin xyz="0.5 0 0"/><mass value="1.0"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="0.0833" iyz="0" izz="0.0833"/></inertial>
+  </link>
+  <joint name="slide" type="prismatic">
+    <parent link="base"/><child link="cart"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="1000" velocity="10"/>
+  </joint>
+  <joint name="swing" type="revolute">
+    <parent link="cart"/><child link="pole"/><axis xyz="0 1 0"/>
+    <limit lower="-3.2" upper="3.2" effort="1000" velocity="10"/>
+  </joint>
+</robot>
+"""
+
+
+def _lift_file(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text.replace('"two_link_planar.urdf"', f'"{ROOT / URDF}"'), encoding="utf-8")
+    return p
+
+
+def test_a_misspelt_solver_method_is_reported_before_anything_is_printed(tmp_path):
+    text = (ROOT / LIFT).read_text(encoding="utf-8").replace('method = "newton"', 'method = "newtn"')
+    p = _lift_file(tmp_path, text)
+    proc = run("optimize", p, expect=2)
+    assert proc.stdout == ""  # no problem header, no iteration-log header
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert str(p) in lines[0] and "[solver]" in lines[0] and "'method'" in lines[0]
+    assert "did you mean 'newton'?" in lines[0]
+
+
+def test_all_zero_weights_are_bad_input(tmp_path):
+    proc = run("optimize", LIFT, "--weights", "0", "0", "-o", tmp_path / "r.json", expect=2)
+    assert proc.stderr.startswith("motionopt: error: ") and "weights" in proc.stderr and "zero" in proc.stderr
+    assert not (tmp_path / "r.json").exists()
+    # one positive weight is a real problem
+    run("optimize", LIFT, "--weights", "0", "1", "--quiet", "-o", tmp_path / "r.json")
+
+
+def test_a_yaml_problem_file_is_recognised(tmp_path):
+    yaml = "robot: two_link_planar.urdf\nq0: [1.5707963267948966, 0.0]\nqf: [0.0, 0.0]\ntf: 1.0\n"
+    for name in ("p.yaml", "p.toml"):
+        proc = run("optimize", _lift_file(tmp_path, yaml, name), expect=2)
+        assert "looks like YAML" in proc.stderr and "TOML" in proc.stderr and name in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("m", ["-3", "0", "1", "4"])
+def test_too_few_control_points_all_say_what_is_needed(m):
+    proc = run("optimize", LIFT, "--control-points", m, expect=2)
+    assert f"control_points = {m} is too few" in proc.stderr and "needs at least 5" in proc.stderr
+
+
+def test_compare_labels_a_prismatic_excursion_in_metres(tmp_path):
+    (tmp_path / "slider.urdf").write_text(SLIDER_URDF, encoding="utf-8")
+    (tmp_path / "s.toml").write_text(
+        'robot = "slider.urdf"\nq0 = [0.0, 0.0]\nqf = [0.5, 1.0]\ntf = 1.0\ncontrol_points = 6\n', encoding="utf-8"
+    )
+    run("compare", tmp_path / "s.toml", "--methods", "newton", "--quiet", "--out-dir", tmp_path / "out")
+    table = (tmp_path / "out" / "table.md").read_text(encoding="utf-8")
+    line = next(ln for ln in table.splitlines() if "- newton" in ln)
+    pattern = r"- newton: [+-]\d+\.\d\d m [+-]\d+\.\d\d rad \(mid-motion excursion from the line\)"
+    assert re.fullmatch(pattern, line), line
+
+
+def test_compare_honours_the_files_solver_tolerance(tmp_path):
+    text = (ROOT / LIFT).read_text(encoding="utf-8").replace("tol = 1e-2", "tol = 1e-6")
+    p = _lift_file(tmp_path, text)
+    run("compare", p, "--methods", "newton", "--quiet", "--out-dir", tmp_path / "out")
+    r = load_result(tmp_path / "out" / "newton.json")
+    assert r.tol == 1e-6 and r.grad_norm < 1e-6
+    # the command line still wins
+    run("compare", p, "--methods", "newton", "--tol", "1e-2", "--quiet", "--out-dir", tmp_path / "out2")
+    assert load_result(tmp_path / "out2" / "newton.json").tol == 1e-2
+
+
+def test_python_m_motionopt_is_the_command():
+    a = subprocess.run(
+        [sys.executable, "-m", "motionopt", "optimize", LIFT, "--quiet", "--max-iter", "3"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+    )
+    b = run("optimize", LIFT, "--quiet", "--max-iter", "3", expect=1)
+    assert a.returncode == 1 and "3 iterations" in a.stderr
+    assert a.stderr.splitlines()[0] == b.stderr.splitlines()[0]
+    c = subprocess.run([sys.executable, "-m", "motionopt"], cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT)
+    assert c.returncode == 2 and "usage: motionopt" in c.stdout

@@ -116,3 +116,17 @@ def test_a_lazy_import_closing_a_cycle_is_found(tmp_path):
     assert cycle is not None and "pkg.high" in cycle and "pkg.sub.low" in cycle
     (pkg / "sub" / "low.py").write_text("def f():\n    return 1\n")
     assert find_cycle(import_graph(pkg)) is None
+
+
+# Modules still over the limit, each owned by work in progress (robot.py,
+# viewer.py → a package); an entry that is no longer needed fails the test so the list shrinks.
+OVER_LIMIT_FOR_NOW = {"robot.py", "viewer.py"}
+MAX_LINES = 400
+
+
+def test_no_module_over_400_lines():
+    lengths = {str(p.relative_to(ROOT)): len(p.read_text().splitlines()) for p in ROOT.rglob("*.py")}
+    over = {name for name, n in lengths.items() if n > MAX_LINES}
+    assert over <= OVER_LIMIT_FOR_NOW, {name: lengths[name] for name in over - OVER_LIMIT_FOR_NOW}
+    stale = OVER_LIMIT_FOR_NOW - over
+    assert not stale, f"now within {MAX_LINES} lines, remove from OVER_LIMIT_FOR_NOW: {sorted(stale)}"

@@ -91,8 +91,8 @@ def test_npz_holds_the_sampled_trajectory(tmp_path, result):
         data = {k: z[k] for k in z.files}
     assert {"t", "q", "v", "a", "tau"} <= set(data)
     T = data["t"].size
-    # 100 Hz over tf = 1 s, at least 101 samples
-    assert data["t"].shape == (T,) and T == max(101, round(p.tf * 100) + 1)
+    # 100 Hz over tf = 1 s: 101 samples
+    assert data["t"].shape == (T,) and T == 101
     assert data["t"][0] == 0.0 and data["t"][-1] == p.tf
     for name in ("q", "v", "a", "tau"):
         assert data[name].shape == (T, p.nv), name
@@ -103,6 +103,21 @@ def test_npz_holds_the_sampled_trajectory(tmp_path, result):
     np.testing.assert_allclose(data["q"][-1], p.qf, atol=1e-12)
     if "joint_names" in data:
         assert list(data["joint_names"]) == p.robot.joint_names
+
+
+@pytest.mark.parametrize(("tf", "samples"), [(0.5, 51), (2.5, 251), (0.013, 2)])
+def test_npz_is_sampled_at_100_hz(tmp_path, tf, samples):
+    """10 ms between samples (the README's 100 Hz) whatever tf, and joint names, at tf ≠ 1."""
+    p = load_problem(LIFT, tf=tf)
+    r = solve(p, "newton", max_iter=2)
+    _, npz_path = save_result(r, tmp_path / "r.json")
+    with np.load(npz_path) as z:
+        t, names, q = z["t"], list(z["joint_names"]), z["q"]
+    assert t.shape == (samples,) and q.shape == (samples, 2)
+    assert t[0] == 0.0 and t[-1] == tf
+    if samples > 2:
+        np.testing.assert_allclose(np.diff(t), 0.01, rtol=1e-9)
+    assert names == ["shoulder", "elbow"]
 
 
 def test_result_save_method(tmp_path, result):

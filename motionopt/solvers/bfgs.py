@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spec import WOLFE_C2
 from .driver import Direction
 
 __all__ = ["Bfgs", "bfgs_update"]
@@ -26,7 +27,7 @@ def bfgs_update(Hinv: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 class Bfgs(Direction):
     name = "bfgs"
-    c2 = 0.9
+    c2 = WOLFE_C2
 
     def __init__(self) -> None:
         self.Hinv: np.ndarray | None = None  # the inverse-Hessian approximation

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..spec import SolverOptions
+from ..spec import WOLFE_C2, SolverOptions
 from .linesearch import search
 from .objective import Objective
 from .result import (
@@ -46,7 +46,7 @@ class Direction:
     """
 
     name = ""
-    c2 = 0.9
+    c2 = WOLFE_C2
 
     def start(self, f: float, g: np.ndarray) -> None:
         """Called once with J and ∇J at the initial guess."""

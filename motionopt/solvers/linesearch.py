@@ -23,9 +23,9 @@ import numpy as np
 from scipy.optimize import line_search as scipy_line_search
 from scipy.optimize import minimize_scalar
 
-__all__ = ["LINE_SEARCHES", "LineSearchResult", "search"]
+from ..spec import LINE_SEARCHES, WOLFE_C1, WOLFE_C2
 
-LINE_SEARCHES = ("exact", "wolfe")
+__all__ = ["LINE_SEARCHES", "LineSearchResult", "search"]
 
 
 @dataclass
@@ -84,7 +84,7 @@ def _wolfe(f, grad, x, d, f0, g0, alpha0, c2) -> LineSearchResult:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         alpha, _, _, f_new, _, g_new = scipy_line_search(
-            f, grad, x, d, gfk=g0, old_fval=f0, c1=1e-4, c2=c2, amax=1e6 * max(1.0, alpha0), maxiter=30
+            f, grad, x, d, gfk=g0, old_fval=f0, c1=WOLFE_C1, c2=c2, amax=1e6 * max(1.0, alpha0), maxiter=30
         )
     if alpha is not None and f_new is not None and np.isfinite(f_new) and f_new < f0:
         return LineSearchResult(float(alpha), float(f_new), g_new, True)
@@ -93,7 +93,7 @@ def _wolfe(f, grad, x, d, f0, g0, alpha0, c2) -> LineSearchResult:
     alpha = alpha0
     for _ in range(60):
         fa = f(x + alpha * d)
-        if fa <= f0 + 1e-4 * alpha * slope and fa < f0:
+        if fa <= f0 + WOLFE_C1 * alpha * slope and fa < f0:
             return LineSearchResult(alpha, fa, None, True)
         alpha *= 0.5
     # Near a minimum J changes at rounding level: accept a step that leaves J unchanged
@@ -121,7 +121,7 @@ def search(
     f0: float,
     g0: np.ndarray,
     alpha0: float = 1.0,
-    c2: float = 0.9,
+    c2: float = WOLFE_C2,
 ) -> LineSearchResult:
     """Search along ``d`` from ``x`` (``J(x) = f0``, ``∇J(x) = g0``) starting at step ``alpha0``."""
     f = _finite(f)

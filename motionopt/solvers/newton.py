@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ..spec import WOLFE_C2
 from .driver import Direction, Stop
 from .objective import Objective
 from .result import NOT_FINITE, status_message
@@ -57,7 +58,7 @@ def newton_direction(H: np.ndarray, g: np.ndarray, bandwidth: int | None = None)
 
 class Newton(Direction):
     name = "newton"
-    c2 = 0.9
+    c2 = WOLFE_C2
 
     def __init__(self, objective: Objective) -> None:
         self.objective = objective

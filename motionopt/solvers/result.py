@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from ..resultfile import save_result
+from ..spec import SAMPLES
 
 __all__ = [
     "CONVERGED",
@@ -65,7 +66,7 @@ class SolveResult(OptimizeResult):
         """The optimized control points ``(m, nv)``, boundary rows included."""
         return self.problem.control_points(self.x)
 
-    def sample(self, t=200):
+    def sample(self, t=SAMPLES):
         """The optimized motion at times t, a :class:`~motionopt.problem.Trajectory`."""
         return self.problem.sample(self.x, t)
 

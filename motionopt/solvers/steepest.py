@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spec import WOLFE_C2_STEEPEST
 from .driver import Direction
 
 __all__ = ["Steepest"]
@@ -16,7 +17,7 @@ __all__ = ["Steepest"]
 
 class Steepest(Direction):
     name = "steepest"
-    c2 = 0.1
+    c2 = WOLFE_C2_STEEPEST
 
     def __init__(self) -> None:
         self.alpha_prev = 1.0

@@ -1,0 +1,7 @@
+"""``python -m motionopt.cli``: the ``motionopt`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

@@ -1,0 +1,159 @@
+"""The subcommands: optimize, compare, check, replay, robots. Each returns its exit code;
+bad input raises :class:`~motionopt.exceptions.MotionoptError` (exit 2 in :func:`main`)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from ..exceptions import MotionoptError, did_you_mean
+from ..spec import METHODS
+from .exits import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
+from .inputs import locks, problem_from_args
+from .outputs import DeferredInterrupts, check_out_dir, check_output, write_outputs
+from .progress import Progress
+
+__all__ = ["check_command", "compare_command", "optimize", "replay_command", "robots_command"]
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent.parent / "robots"
+
+
+def optimize(args) -> int:
+    from ..results import load_result
+    from ..solvers import solve
+
+    out = check_output(args.output, ".json", "result file", [args.problem, args.init])
+    plot = check_output(args.plot, ".png", "plot", [args.problem])
+    html = check_output(args.html, ".html", "HTML replay", [args.problem])
+    problem, options = problem_from_args(args)
+    x0 = None
+    if args.init:
+        warm = load_result(args.init, robot=problem.robot)
+        P = warm.control_points()
+        if P.shape != (problem.m, problem.nv):
+            raise MotionoptError(
+                f"--init {args.init}: its control points are {P.shape[0]}×{P.shape[1]}, "
+                f"this problem needs {problem.m}×{problem.nv}"
+            )
+        x0 = problem.x_from_control_points(P)
+    if not args.quiet:
+        print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
+    progress = Progress(args.quiet)
+    progress.header()
+    result = solve(problem, options, x0=x0, callback=progress)
+    write_outputs(result, out, plot, html, args.view, args.quiet, progress)
+    if result.interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+def compare_command(args) -> int:
+    from ..plots import plot_convergence, plot_motion
+    from ..results import save_result
+    from ..study import compare, describe_minimum, format_table
+
+    outdir = Path(args.out_dir)
+    check_out_dir(outdir)
+    from ..problem import MotionProblem
+    from ..problem_file import read_spec
+
+    spec, options = read_spec(args.problem)
+    options = options.replace(tol=args.tol, line_search=args.line_search)
+    methods = args.methods or list(METHODS)
+    for m in methods:
+        if m not in METHODS:
+            raise MotionoptError(
+                f"--methods: unknown method {m!r}{did_you_mean(m, METHODS)} (choose among {', '.join(METHODS)})"
+            )
+    caps = {"steepest": args.steepest_max_iter} if args.steepest_max_iter is not None else {}
+    if args.max_iter is not None:
+        caps = dict.fromkeys(methods, args.max_iter)
+    problem = MotionProblem.from_spec(spec)
+    print(f"{problem}; J at the linear initial guess = {problem.cost(problem.initial_guess()):.6f}")
+    progress = {m: Progress(args.quiet, prefix=f"{m:>9} ") for m in methods}
+
+    def callback(method, info):
+        if info["iteration"] == 0:
+            progress[method].header()
+        progress[method](info)
+        if info["iteration"] == 0:
+            progress[method].last = time.perf_counter()
+
+    results = compare(problem, methods, options, max_iter=caps, callback=callback)
+    from ..io_utils import atomic_write_text
+
+    # The runs are over: a (further) Ctrl-C or SIGTERM, or a closed stdout, must not stop the results
+    # from being written, so they are written first.
+    with DeferredInterrupts():
+        interrupted = any(r.interrupted for r in results.values())
+        table = format_table(results)
+        minima = "\n".join(
+            f"- {m}: {describe_minimum(r)} (mid-motion excursion from the line)" for m, r in results.items()
+        )
+        outdir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(outdir / "table.md", table + "\n\n" + minima + "\n")
+        for m, r in results.items():
+            save_result(r, outdir / f"{m}.json")
+        for p in progress.values():
+            p.flush()
+        print()
+        print(table)
+        print(minima)
+    if not interrupted:
+        title = f"{problem.robot.name}: tol = {options.tol:g}"
+        plot_convergence(results, outdir / "figure1_convergence.png", title=title)
+        plot_motion(results, outdir / "figure2_motion.png", title=title)
+        if args.html:
+            from ..replay import replay
+
+            best = min(results, key=lambda m: results[m].fun)
+            replay(results[best], html=outdir / "replay.html")
+    figures = "" if interrupted else ", figure1_convergence.png, figure2_motion.png"
+    page = ", replay.html (the lowest J)" if args.html and not interrupted else ""
+    print(f"wrote {outdir}/: table.md, <method>.json/.npz{figures}{page}")
+    return EXIT_INTERRUPTED if interrupted else EXIT_OK
+
+
+def check_command(args) -> int:
+    from ..check import check_robot, format_report
+    from ..robot import load_robot
+
+    robot = load_robot(args.robot, lock=locks(args.lock), fixed_base=args.fixed_base)
+    rows = check_robot(robot, samples=args.samples, seed=args.seed)
+    print(format_report(robot, rows))
+    return EXIT_OK if all(r.passed for r in rows) else EXIT_NOT_CONVERGED
+
+
+def replay_command(args) -> int:
+    from ..replay import replay
+    from ..results import load_result
+
+    html = check_output(args.html, ".html", "HTML replay", [args.result])
+    result = load_result(args.result)
+    if html is not None:
+        replay(result, html=html)
+        print(f"wrote {html} (open it in a browser)")
+    else:
+        replay(result, open_browser=args.open)
+    return EXIT_OK
+
+
+def robots_command(args) -> int:
+    from ..robot import example_robot_names
+
+    print("shipped problems and robots (" + str(ROBOTS_DIR) + "):")
+    for p in sorted(ROBOTS_DIR.glob("*.toml")) + sorted(ROBOTS_DIR.glob("*.urdf")):
+        first = next(
+            (
+                ln.strip().lstrip("#").removeprefix("<!--").strip()
+                for ln in p.read_text().splitlines()
+                if ln.startswith("#") or ln.strip().startswith("<!--")
+            ),
+            "",
+        )
+        print(f"  {p.name:28s} {first}")
+    print("\nexample-robot-data names (fixed-base arms load directly; legged robots need --fixed-base):")
+    names = example_robot_names()
+    for i in range(0, len(names), 6):
+        print("  " + "  ".join(f"{n:20s}" for n in names[i : i + 6]).rstrip())
+    return EXIT_OK

@@ -1,0 +1,43 @@
+"""The iteration log of ``optimize`` and ``compare``."""
+
+from __future__ import annotations
+
+import time
+
+from ..spec import LOG_EVERY_ITERATION
+
+__all__ = ["Progress"]
+
+
+class Progress:
+    """The iteration log: every iteration for the first 10, then at most one line a second."""
+
+    def __init__(self, quiet: bool, prefix: str = ""):
+        self.quiet, self.prefix = quiet, prefix
+        self.last = -1.0
+        self.pending: dict | None = None
+
+    def header(self) -> None:
+        if not self.quiet:
+            print(f"{self.prefix}{'iter':>6} {'J':>14} {'|grad J|':>10} {'step':>10} {'elapsed':>9}", flush=True)
+
+    def __call__(self, info: dict) -> None:
+        now = time.perf_counter()
+        if info["iteration"] < LOG_EVERY_ITERATION or now - self.last >= 1.0:
+            self._line(info)
+            self.last, self.pending = now, None
+        else:
+            self.pending = info
+
+    def _line(self, info: dict) -> None:
+        if not self.quiet:
+            print(
+                f"{self.prefix}{info['iteration']:>6} {info['fun']:>14.8g} {info['grad_norm']:>10.3e} "
+                f"{info['step']:>10.3g} {info['time']:>8.2f}s",
+                flush=True,
+            )
+
+    def flush(self) -> None:
+        if self.pending is not None:
+            self._line(self.pending)
+            self.pending = None
