@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..exceptions import MotionoptError
+from ..spec import METHODS
 from .warm import WARM_STARTS
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INTERRUPTED = 0, 1, 130
@@ -170,7 +171,7 @@ def add_commands(sub) -> None:
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--tf", metavar="START:STOP:COUNT", help="durations [s], e.g. 0.5:3.0:11, or a,b,c")
     p.add_argument("--vary", metavar="FIELD=START:STOP:COUNT", help="another scalar field of the problem")
-    p.add_argument("--method", choices=["newton", "bfgs", "steepest", "hybrid"], help="default: the file's")
+    p.add_argument("--method", choices=METHODS, help="default: the file's")
     p.add_argument("--tol", type=float, help="stop when |grad J| < tol (default: the file's, else 1e-2)")
     p.add_argument("--max-iter", type=int, help="iteration cap per point")
     p.add_argument("--also-linear", action="store_true",

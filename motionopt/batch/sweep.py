@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import MotionoptError
+from ..spec import INITIAL
 
 __all__ = ["SweepPoint", "limit_use", "parse_range", "sweep"]
 
@@ -32,7 +33,7 @@ class SweepPoint:
     result: Any
     error: str | None
     limits: dict[str, tuple[float, str]]
-    start: str = "linear"  # where the kept solution started: "neighbour" or "linear"
+    start: str = INITIAL  # where the kept solution started: "neighbour" or "linear"
 
 
 def parse_range(text: str, name: str) -> list[float]:
