@@ -101,8 +101,7 @@ def test_npz_holds_the_sampled_trajectory(tmp_path, result):
         np.testing.assert_array_equal(data[name], getattr(ref, name), err_msg=name)
     np.testing.assert_allclose(data["q"][0], p.q0, atol=1e-12)
     np.testing.assert_allclose(data["q"][-1], p.qf, atol=1e-12)
-    if "joint_names" in data:
-        assert list(data["joint_names"]) == p.robot.joint_names
+    assert data["joint_names"].tolist() == ["shoulder", "elbow"]  # robots/two_link_planar.urdf
 
 
 @pytest.mark.parametrize(("tf", "samples"), [(0.5, 51), (2.5, 251), (0.013, 2)])
@@ -149,3 +148,147 @@ def test_load_errors_are_motionopt_errors(tmp_path, result):
     broken.write_text(json.dumps(doc))
     with pytest.raises(MotionoptError, match="corrupt or incomplete"):
         load_result(broken)
+
+
+# --------------------------------------------------------------------------- every field, non-default values
+TALOS_UNLOCKED = [  # talos_arm's movable joints in its URDF, minus the locked elbow arm_left_4_joint
+    "arm_left_2_joint",
+    "arm_left_3_joint",
+    "arm_left_5_joint",
+    "arm_left_6_joint",
+    "arm_left_7_joint",
+    "gripper_left_joint",
+]
+
+
+@pytest.fixture(scope="module")
+def unusual(tmp_path_factory):
+    """A result far from every default: talos_arm with a locked joint, tf = 1.37 s, degree 4, 7 control
+    points, position boundary, 6 quadrature nodes, non-uniform weights, the Gauss–Newton Hessian, explicit
+    initial control points, hybrid with the exact line search at tol = 0.5, interrupted at iteration 2."""
+    from motionopt import MotionProblem, load_robot
+
+    robot = load_robot("talos_arm", lock={"arm_left_4_joint": -0.5})
+    q0 = np.array([0.1, 0.2, 0.3, -0.2, 0.1, -0.5])
+    qf = q0 + np.array([0.4, -0.3, 0.2, 0.3, -0.2, 0.25])
+    P = np.linspace(q0, qf, 7) + 0.01 * np.arange(7)[:, None]
+    p = MotionProblem(
+        robot,
+        q0,
+        qf,
+        tf=1.37,
+        control_points=7,
+        degree=4,
+        boundary="position",
+        quadrature=6,
+        weights=[2.0, 0.5, 1.5, 1.0, 3.0, 0.25],
+        initial=P,
+        hessian="gauss-newton",
+    )
+
+    def stop(entry):
+        if entry["iteration"] == 2:
+            raise KeyboardInterrupt
+
+    r = solve(p, "hybrid", tol=0.5, line_search="exact", callback=stop)
+    path = tmp_path_factory.mktemp("unusual") / "r.json"
+    r.save(path)
+    return r, path, load_result(path)
+
+
+def test_unusual_result_is_what_was_asked_for(unusual):
+    # the fixture's result really has the non-default values (else the round trip below proves little)
+    r, _, _ = unusual
+    assert r.interrupted is True and r.status == 4 and not r.success
+    assert r.nit == 2
+    assert (r.method, r.line_search, r.tol) == ("hybrid", "exact", 0.5)
+
+
+def test_every_field_round_trips_at_non_default_values(unusual):
+    r, _, loaded = unusual
+    np.testing.assert_array_equal(loaded.x, r.x)
+    for key in ("fun", "grad_norm", "nit", "nfev", "njev", "nhev", "status", "message", "time", "history"):
+        assert loaded[key] == r[key], key
+    assert loaded.success is False
+    assert loaded.interrupted is True
+    assert loaded.method == "hybrid" and loaded.line_search == "exact" and loaded.tol == 0.5
+    lp = loaded.problem
+    assert lp.robot.joint_names == TALOS_UNLOCKED
+    assert lp.robot.locked == {"arm_left_4_joint": -0.5}
+    assert lp.tf == 1.37 and lp.degree == 4 and lp.m == 7 and lp.quadrature == 6
+    assert lp.boundary == "position"
+    assert lp.weights.tolist() == [2.0, 0.5, 1.5, 1.0, 3.0, 0.25]
+    np.testing.assert_array_equal(lp.q0, r.problem.q0)
+    np.testing.assert_array_equal(lp.qf, r.problem.qf)
+    # the initial control points survive: the rebuilt problem starts where the original did
+    np.testing.assert_array_equal(lp.initial_guess(), r.problem.initial_guess())
+    np.testing.assert_array_equal(loaded.control_points(), r.control_points())
+
+
+def test_round_tripped_problem_behaves_like_the_original(unusual):
+    r, _, loaded = unusual
+    lp, p = loaded.problem, r.problem
+    x = loaded.x
+    assert lp.cost(x) == p.cost(x)
+    np.testing.assert_array_equal(lp.gradient(x), p.gradient(x))
+    # the Hessian is the Gauss–Newton one (eq. 14's first term): positive semidefinite, and not the exact one
+    H = lp.hessian(x)
+    np.testing.assert_array_equal(H, p.hessian(x))
+    assert np.linalg.eigvalsh(H).min() >= -1e-10 * np.abs(H).max()
+    from motionopt import MotionProblem
+
+    exact = MotionProblem(
+        p.robot,
+        p.q0,
+        p.qf,
+        tf=p.tf,
+        control_points=7,
+        degree=4,
+        boundary="position",
+        quadrature=6,
+        weights=p.weights,
+        initial=p.control_points(p.initial_guess()),
+    )
+    assert np.abs(exact.hessian(x) - H).max() > 1e-6 * np.abs(H).max()
+    # position boundary: q is fixed at both ends, the end velocities are free (not zero here)
+    tr = loaded.sample(np.array([0.0, 1.37]))
+    np.testing.assert_allclose(tr.q, [p.q0, p.qf], atol=1e-12)
+    assert np.abs(tr.v).max() > 1e-3
+
+
+def test_json_records_the_non_default_values(unusual):
+    _, path, _ = unusual
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    prob = doc["problem"]
+    assert prob["hessian"] == "gauss-newton" and prob["boundary"] == "position"
+    assert prob["lock"] == {"arm_left_4_joint": -0.5}
+    assert prob["weights"] == [2.0, 0.5, 1.5, 1.0, 3.0, 0.25]
+    assert prob["tf"] == 1.37 and prob["degree"] == 4 and prob["control_points"] == 7 and prob["quadrature"] == 6
+    assert doc["interrupted"] is True and doc["success"] is False and doc["status"] == 4
+    assert doc["method"] == "hybrid"
+    assert doc["options"]["tol"] == 0.5 and doc["options"]["line_search"] == "exact"
+    assert doc["robot"]["joint_names"] == TALOS_UNLOCKED
+
+
+@pytest.mark.parametrize("tf", [1.37, 2.5])
+def test_npz_is_sampled_at_100_hz_with_joint_names(tmp_path, tf, unusual):
+    """tf ≠ 1: round(100·tf) + 1 samples, 0.01 s apart, from 0 to tf; the joint names of the (locked) robot."""
+    r, path, _ = unusual
+    if tf != r.problem.tf:
+        from motionopt import MotionProblem
+
+        p = r.problem
+        q = MotionProblem(p.robot, p.q0, p.qf, tf=tf, control_points=7, degree=4, boundary="position")
+        r = solve(q, "newton", max_iter=1)
+        path = tmp_path / "r.json"
+        r.save(path)
+    with np.load(trajectory_path(path)) as z:
+        t, qs, names = z["t"], z["q"], z["joint_names"]
+        taus = z["tau"]
+    assert t.shape == (round(100 * tf) + 1,)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(tf, abs=1e-12)
+    np.testing.assert_allclose(np.diff(t), 0.01, rtol=0, atol=1e-12)
+    assert qs.shape == taus.shape == (t.size, 6)
+    assert names.tolist() == TALOS_UNLOCKED
+    np.testing.assert_allclose(qs[0], r.problem.q0, atol=1e-12)
+    np.testing.assert_allclose(qs[-1], r.problem.qf, atol=1e-12)
