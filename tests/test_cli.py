@@ -253,3 +253,76 @@ def test_python_m_motionopt_is_the_command():
     assert a.stderr.splitlines()[0] == b.stderr.splitlines()[0]
     c = subprocess.run([sys.executable, "-m", "motionopt"], cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT)
     assert c.returncode == 2 and "usage: motionopt" in c.stdout
+
+
+# --------------------------------------------------------------------------- exit codes and notes
+def test_no_subcommand_exits_2_with_the_usage():
+    proc = run(expect=2)
+    assert "usage: motionopt" in proc.stdout + proc.stderr
+    for sub in ("optimize", "compare", "check", "replay", "robots"):
+        assert sub in proc.stdout + proc.stderr
+
+
+GRIPPER_LIMITS = (-1.0471975511965976, 0.0)  # gripper_left_joint in talos_arm's URDF (±60°, closed at 0)
+
+
+def test_limit_note_when_the_motion_leaves_a_position_limit(tmp_path):
+    """robots/talos_arm_reach.toml: the optimum swings gripper_left_joint ≈ 2.8 rad past its limits (README);
+    the summary says so, with the joint and the excursion measured on the motion."""
+    out = tmp_path / "t.json"
+    proc = run("optimize", "robots/talos_arm_reach.toml", "--quiet", "-o", out)
+    m = re.search(r"note: the motion leaves the position limits of joint '(\w+)' by ([0-9.eE+-]+)", proc.stdout)
+    assert m, proc.stdout
+    assert m.group(1) == "gripper_left_joint"
+    res = load_result(out)
+    j = res.problem.robot.joint_names.index("gripper_left_joint")
+    q = res.sample(np.linspace(0.0, res.problem.tf, 4001)).q[:, j]
+    lo, hi = GRIPPER_LIMITS
+    excess = max(lo - q.min(), q.max() - hi)
+    assert 2.5 < excess < 3.1  # README: about 2.8 rad
+    # the note's figure is the excursion to its 3 printed digits (it samples the motion less densely)
+    assert float(m.group(2)) == pytest.approx(excess, rel=5e-3)
+
+
+def test_no_limit_note_when_the_motion_stays_inside(optimized):
+    # the lifting optimum (elbow +2.5 rad at mid-motion) stays inside the 2-link arm's limits
+    d, proc = optimized
+    res = load_result(d / "r.json")
+    q = res.sample(np.linspace(0.0, 1.0, 2001)).q
+    r = res.problem.robot
+    assert np.all(q >= r.lower) and np.all(q <= r.upper)
+    assert "note:" not in proc.stdout and "limits" not in proc.stdout
+
+
+def test_replay_html_writes_a_page_and_exits_0(optimized, tmp_path):
+    d, _ = optimized
+    page = tmp_path / "replay.html"
+    proc = run("replay", d / "r.json", "--html", page)
+    assert page.is_file() and page.stat().st_size > 10_000
+    text = page.read_text(encoding="utf-8")
+    assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:2000].lower()
+    assert str(page) in proc.stdout
+
+
+@pytest.mark.parametrize("content", [None, "{ not json", '{"schema": "something-else"}'])
+def test_replay_of_a_bad_result_exits_2(tmp_path, content):
+    bad = tmp_path / "bad.json"
+    if content is not None:
+        bad.write_text(content)
+    proc = run("replay", bad, "--html", tmp_path / "never.html", expect=2)
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("motionopt: error:") and str(bad) in err[0], proc.stderr
+    assert not (tmp_path / "never.html").exists()
+
+
+def test_check_of_an_unknown_robot_exits_2_with_a_suggestion():
+    proc = run("check", "ur55", expect=2)
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("motionopt: error:"), proc.stderr
+    assert "ur55" in err[0] and "did you mean 'ur5'" in err[0]
+    assert "PASS" not in proc.stdout
+
+
+def test_check_of_a_missing_urdf_exits_2(tmp_path):
+    proc = run("check", tmp_path / "nope.urdf", expect=2)
+    assert "not found" in proc.stderr and proc.stderr.count("\n") == 1
