@@ -14,9 +14,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from error_cases import (
+    LIFT_TOML,
+    SENTINEL,
+    TALOS,
+    Case,
+    Cases,
+    check_api,
+    check_cli,
+    error_line,
+    long_run,
+    make_env,
+    run_cases,
+    run_cli,
+)
+from error_cases import URDF as URDF_PATH
 from helpers import run_motionopt
 
-from motionopt import load_result
+from motionopt import load_result, save_result
 
 ROOT = Path(__file__).resolve().parents[1]
 LIFT = "robots/two_link_lift.toml"
@@ -326,3 +341,135 @@ def test_check_of_an_unknown_robot_exits_2_with_a_suggestion():
 def test_check_of_a_missing_urdf_exits_2(tmp_path):
     proc = run("check", tmp_path / "nope.urdf", expect=2)
     assert "not found" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+# --------------------------------------------------------------------------- bad output paths and usage
+# (error_cases.py says how each case is checked: one error line, exit 2, nothing overwritten, same API error)
+CASES = Cases()
+case, cli_only = CASES.case, CASES.cli_case
+
+
+# output paths: must fail before a run that would take minutes ------------------------
+@case
+def case_output_directory_missing(d, env):
+    out = d / "no_such_dir" / "r.json"
+    return Case(
+        long_run(d, "-o", str(out)),
+        lambda: save_result(env["result"], out),
+        (f"cannot write result file {out}", "does not exist"),
+        same_message=False,
+        fast=True,
+    )
+
+
+@case
+def case_output_directory_not_writable(d, env):
+    if env["permission_bits_block_writes"]:
+        ro = d / "read_only"
+        ro.mkdir()
+        ro.chmod(0o555)
+    else:  # root: no permission bit stops it, but nobody can create a file in /proc
+        ro = Path("/proc")
+    out = ro / "r.json"
+    return Case(
+        long_run(d, "-o", str(out)),
+        lambda: save_result(env["result"], out),
+        (f"cannot write result file {out}", "not writable"),
+        same_message=False,
+        fast=True,
+    )
+
+
+@case
+def case_output_is_a_directory(d, env):
+    (d / "r.json").mkdir()
+    return Case(
+        long_run(d, "-o", str(d / "r.json")),
+        lambda: save_result(env["result"], d / "r.json"),
+        (f"cannot write result file {d / 'r.json'}",),
+        same_message=False,
+        fast=True,
+    )
+
+
+@cli_only
+def case_output_is_the_problem_file(d, env):
+    p = d / "problem.json"  # a problem file (TOML) that happens to end in .json
+    p.write_text(TALOS.read_text())
+    return Case(
+        ["optimize", str(p), "--method", "steepest", "--max-iter", "100000", "-o", str(p)],
+        None,
+        (f"result file {p} would overwrite the input file {p}",),
+        fast=True,
+        protected=[p],
+    )
+
+
+@cli_only
+def case_output_wrong_suffix_would_hit_the_problem_file(d, env):
+    p = d / "problem.toml"
+    p.write_text(LIFT_TOML.replace('"two_link_planar.urdf"', f'"{URDF_PATH}"'))
+    return Case(["optimize", str(p), "-o", str(p)], None, ("must end in .json",), fast=True, protected=[p])
+
+
+@cli_only
+def case_html_directory_missing(d, env):
+    out = d / "nowhere" / "replay.html"
+    return Case(long_run(d, "--html", str(out)), None, (f"cannot write HTML replay {out}", "does not exist"), fast=True)
+
+
+@cli_only
+def case_plot_directory_missing(d, env):
+    out = d / "nowhere" / "plot.png"
+    return Case(long_run(d, "--plot", str(out)), None, (f"cannot write plot {out}", "does not exist"), fast=True)
+
+
+@cli_only
+def case_compare_out_dir_parent_missing(d, env):
+    out = d / "nowhere" / "study"
+    return Case(
+        ["compare", str(TALOS), "--steepest-max-iter", "100000", "--out-dir", str(out)],
+        None,
+        (f"cannot create --out-dir {out}", "does not exist"),
+        fast=True,
+    )
+
+
+@cli_only
+def case_compare_out_dir_is_a_file(d, env):
+    (d / "study").write_bytes(SENTINEL)
+    return Case(
+        ["compare", str(TALOS), "--steepest-max-iter", "100000", "--out-dir", str(d / "study")],
+        None,
+        ("exists and is not a directory",),
+        fast=True,
+        protected=[d / "study"],
+    )
+
+
+# --------------------------------------------------------------------------- running them
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    return make_env(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def runs(env, tmp_path_factory):
+    yield from run_cases(CASES, env, tmp_path_factory)
+
+
+@pytest.mark.parametrize("cid", CASES.ids())
+def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
+    check_cli(runs[cid])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
+@pytest.mark.parametrize("cid", CASES.api_ids())
+def test_api_raises_the_same_error(runs, cid):
+    check_api(runs[cid])
+
+
+def test_usage_errors_are_one_line_too(tmp_path):
+    proc, _ = run_cli(["optimize", str(LIFT), "--max-iter", "many"], tmp_path)
+    line = error_line(proc)
+    assert "--max-iter: invalid int value: 'many'" in line and "motionopt optimize --help" in line

@@ -9,12 +9,27 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from error_cases import (
+    RESULT_DOC,
+    TALOS,
+    Case,
+    Cases,
+    check_api,
+    check_cli,
+    error_line,
+    fifo,
+    make_env,
+    run_cases,
+    run_cli,
+    unreadable_file,
+)
 
-from motionopt import MotionoptError, load_problem, load_result, save_result, solve
+from motionopt import MotionoptError, load_problem, load_result, load_robot, save_result, solve
 from motionopt.results import SCHEMA, trajectory_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -292,3 +307,118 @@ def test_npz_is_sampled_at_100_hz_with_joint_names(tmp_path, tf, unusual):
     assert names.tolist() == TALOS_UNLOCKED
     np.testing.assert_allclose(qs[0], r.problem.q0, atol=1e-12)
     np.testing.assert_allclose(qs[-1], r.problem.qf, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- bad result files
+# (error_cases.py says how each case is checked: one error line, exit 2, nothing overwritten, same API error)
+CASES = Cases()
+
+
+# result files: replay --html, optimize --init, load_result ----------------------------
+def result_cases(name: str, make: Callable[[Path, dict], Path], *needles: str):
+    def replay(d, env):
+        r = make(d, env)
+        return Case(["replay", str(r), "--html", str(d / "OUT.html")], lambda: load_result(r), needles)
+
+    def init(d, env):
+        r = make(d, env)
+        argv = ["optimize", str(LIFT), "--init", str(r), "-o", str(d / "OUT.json")]
+        return Case(argv, lambda: load_result(r), needles)
+
+    CASES.add(f"{name}[replay]", replay)
+    CASES.add(f"{name}[init]", init)
+
+
+def _write_doc(d: Path, edit: Callable[[dict], None], text: str | None = None) -> Path:
+    p = d / "result.json"
+    if text is None:
+        doc = json.loads(json.dumps(RESULT_DOC))
+        edit(doc)
+        text = json.dumps(doc)
+    p.write_text(text)
+    return p
+
+
+def _drop(*keys):
+    def edit(doc):
+        target = doc
+        for k in keys[:-1]:
+            target = target[k]
+        del target[keys[-1]]
+
+    return edit
+
+
+result_cases("result_missing", lambda d, env: d / "result.json", "result file not found")
+result_cases("result_is_directory", lambda d, env: (d / "result.json").mkdir() or d / "result.json", "is a directory")
+result_cases("result_fifo", lambda d, env: fifo(d, "result.json"), "result path is not a regular file")
+result_cases(
+    "result_unreadable",
+    lambda d, env: unreadable_file(d, env, "result.json", json.dumps(RESULT_DOC)),
+    "cannot read result file",
+)
+result_cases(
+    "result_corrupt_json", lambda d, env: _write_doc(d, None, json.dumps(RESULT_DOC)[:300]), "is corrupt (not JSON"
+)
+result_cases(
+    "result_not_a_result", lambda d, env: _write_doc(d, None, '{"hello": 1}'), "is not a motionopt result file"
+)
+result_cases(
+    "result_other_schema_version",
+    lambda d, env: _write_doc(d, lambda doc: doc.update(schema_version=2)),
+    "has schema version 2; this motionopt reads version 1",
+)
+result_cases(
+    "result_missing_control_points",
+    lambda d, env: _write_doc(d, _drop("control_points")),
+    "is corrupt or incomplete: field 'control_points' is missing",
+)
+result_cases(
+    "result_missing_problem_field",
+    lambda d, env: _write_doc(d, _drop("problem", "q0")),
+    "problem: required field 'q0' is missing",
+)
+result_cases(
+    "result_wrong_type",
+    lambda d, env: _write_doc(d, lambda doc: doc.update(history=None)),
+    "field 'history' must be dict, got NoneType",
+)
+
+
+# --------------------------------------------------------------------------- running them
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    return make_env(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def runs(env, tmp_path_factory):
+    yield from run_cases(CASES, env, tmp_path_factory)
+
+
+@pytest.mark.parametrize("cid", CASES.ids())
+def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
+    check_cli(runs[cid])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
+@pytest.mark.parametrize("cid", CASES.api_ids())
+def test_api_raises_the_same_error(runs, cid):
+    check_api(runs[cid])
+
+
+def test_init_with_a_result_of_another_robot(tmp_path, env):
+    r = tmp_path / "r.json"
+    r.write_text(json.dumps(RESULT_DOC))
+    proc, _ = run_cli(["optimize", str(TALOS), "--init", str(r), "-o", "OUT.json"], tmp_path)
+    assert "is a motion of robot 'two_link_planar', not of 'talos_arm'" in error_line(proc)
+    with pytest.raises(MotionoptError, match="is a motion of robot 'two_link_planar', not of 'talos_arm'"):
+        load_result(r, robot=load_robot("talos_arm"))
+
+
+def test_init_with_a_result_of_another_size(tmp_path, env):
+    r = tmp_path / "r.json"
+    r.write_text(json.dumps(RESULT_DOC))
+    proc, _ = run_cli(["optimize", str(LIFT), "--init", str(r), "--control-points", "10", "-o", "OUT.json"], tmp_path)
+    assert "its control points are 9×2, this problem needs 10×2" in error_line(proc)
+    assert not (tmp_path / "OUT.json").exists()
