@@ -21,10 +21,7 @@ import math
 import numpy as np
 import pytest
 
-try:
-    from motionopt.solvers.linesearch import search
-except ImportError:  # the layout before motionopt/solvers/ became a package
-    from motionopt.linesearch import search
+from motionopt.solvers.linesearch import search
 
 C1 = 1e-4
 

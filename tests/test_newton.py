@@ -10,10 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-try:
-    from motionopt.solvers.newton import newton_direction, to_banded
-except ImportError:  # the layout before motionopt/solvers/ became a package
-    from motionopt.solvers import newton_direction, to_banded
+from motionopt.solvers.newton import newton_direction, to_banded
 
 S = 1.0 / np.sqrt(2.0)
 
