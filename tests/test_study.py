@@ -1,0 +1,109 @@
+"""The paper's comparison (motionopt/study.py): compare, its table, the label of the minimum reached."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import lift
+
+from motionopt import MotionProblem, compare, load_robot, solve
+from motionopt.study import describe_minimum, format_table, joint_units
+
+CAPS = {"steepest": 20}
+
+
+@pytest.fixture(scope="module")
+def study():
+    calls: dict[str, list[int]] = {}
+    results = compare(lift(), max_iter=CAPS, callback=lambda m, info: calls.setdefault(m, []).append(info["iteration"]))
+    return results, calls
+
+
+def test_every_method_runs_from_the_same_guess_with_the_same_options(study):
+    results, _ = study
+    assert list(results) == ["newton", "bfgs", "steepest", "hybrid"]
+    p = lift()
+    for method, r in results.items():
+        assert r.method == method and r.tol == 1e-2 and r.line_search == "wolfe"
+        assert r.history["fun"][0] == pytest.approx(696.547, abs=5e-4)  # the linear guess
+        # each run is the run solve() makes on its own with the same options
+        alone = solve(p, method, tol=1e-2, max_iter=CAPS.get(method))
+        np.testing.assert_array_equal(r.x, alone.x)
+        assert (r.nit, r.nfev, r.njev, r.nhev) == (alone.nit, alone.nfev, alone.njev, alone.nhev)
+    assert results["steepest"].nit == 20 and not results["steepest"].success
+    for m in ("newton", "bfgs", "hybrid"):
+        assert results[m].success
+
+
+def test_callback_gets_every_iteration_of_every_method(study):
+    results, calls = study
+    assert list(calls) == list(results)
+    for m, its in calls.items():
+        assert its == list(range(results[m].nit + 1)), m
+
+
+def test_tolerance_and_line_search_reach_every_run():
+    results = compare(lift(), ["newton", "bfgs"], tol=1e-6, line_search="exact")
+    for r in results.values():
+        assert r.success and r.grad_norm < 1e-6 and r.tol == 1e-6 and r.line_search == "exact"
+
+
+def test_study_cap_of_steepest_descent_is_1000():
+    # README: steepest descent "hits its cap of 1000 iterations" in the study; tol is out of reach in 1000,
+    # so a run capped at 1000 stops there. Checked with a one-step run of the same cap: the cap is the option.
+    r = compare(lift(), ["steepest"], max_iter={"steepest": 1})["steepest"]
+    assert r.nit == 1
+    from motionopt.spec import STUDY_MAX_ITER
+
+    assert STUDY_MAX_ITER["steepest"] == 1000
+
+
+def test_an_interrupt_ends_the_comparison():
+    def stop(method, info):
+        if method == "bfgs" and info["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    results = compare(lift(), callback=stop)
+    assert list(results) == ["newton", "bfgs"]
+    assert results["newton"].success and not results["newton"].interrupted
+    assert results["bfgs"].interrupted and results["bfgs"].nit == 3
+
+
+def test_table_rows_are_the_results(study):
+    results, _ = study
+    lines = format_table(results).splitlines()
+    assert lines[0].split("|")[1].strip() == "method"
+    assert set(lines[1].replace("|", "").replace(":", "")) == {"-"}  # the Markdown separator row
+    rows = {cells[0]: cells for cells in ([c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:])}
+    assert list(rows) == list(results)
+    for m, r in results.items():
+        cells = rows[m]
+        assert int(cells[1]) == r.nit
+        assert float(cells[2]) == pytest.approx(r.fun, abs=1e-6)
+        assert float(cells[3]) == pytest.approx(r.grad_norm, rel=1e-2)
+        assert (int(cells[5]), int(cells[6]), int(cells[7])) == (r.nfev, r.njev, r.nhev)
+        assert cells[8] == ("converged" if r.success else "not converged")
+    assert len({len(ln) for ln in lines}) == 1  # aligned
+
+
+def test_describe_minimum_names_the_elbow_fold(study):
+    results, _ = study
+    # README: from the linear guess the methods reach J = 51.087, the elbow folding up by +2.5 rad at mid-motion
+    label = describe_minimum(results["newton"])
+    _, elbow = label.split(" rad")[:2]
+    assert label.count("rad") == 2
+    assert float(elbow) == pytest.approx(2.5, abs=0.1)
+
+
+def test_joint_units_of_a_robot_with_prismatic_fingers():
+    robot = load_robot("panda")
+    units = joint_units(robot)
+    fingers = [j for j, name in enumerate(robot.joint_names) if "finger" in name]
+    assert len(fingers) == 2
+    assert [units[j] for j in fingers] == ["m", "m"]
+    assert all(u == "rad" for j, u in enumerate(units) if j not in fingers)
+    # describe_minimum labels the fingers' excursion in metres
+    q0 = 0.5 * (robot.lower + robot.upper)
+    p = MotionProblem(robot, q0, q0 + 0.01, tf=1.0, control_points=5)
+    label = describe_minimum(solve(p, "newton", max_iter=0))
+    assert label.split()[1::2] == units
