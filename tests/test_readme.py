@@ -15,10 +15,14 @@ from __future__ import annotations
 import re
 import shutil
 import sys
+import types
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from helpers import ROOT, run_motionopt
+from helpers import ROOT, lift, run_motionopt
+
+from motionopt import solve
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -52,10 +56,21 @@ def test_python_examples_run(tmp_path, monkeypatch):
     assert traj.q.shape == (5, 6)
     np.testing.assert_allclose(traj.q[0], ns["q0"], atol=1e-12)
     np.testing.assert_allclose(traj.q[-1], ns["qf"], atol=1e-12)
-    # the names the dynamics example uses, as the prose defines them: time samples (N, nv) and λ = Wτ
+    # the names the later examples use, as the prose defines them: time samples (N, nv) and λ = Wτ for the
+    # dynamics; a list of problems and a Dask executor for solve_many (Dask is not a test dependency: a
+    # thread pool stands in for its executor, which the docstring says may be any concurrent.futures.Executor)
     ns.update(q=traj.q, v=traj.v, a=traj.a, lam=traj.tau)
-    for i, block in enumerate(code[1:], start=2):
-        exec(compile(block, f"README.md[python {i}]", "exec"), ns)
+    problems = [lift(), lift(tf=1.2)]
+    pool = ThreadPoolExecutor(2)
+    ns.update(problems=problems, address="tcp://127.0.0.1:8786", distributed=_FakeDistributed(pool))
+    try:
+        for i, block in enumerate(code[1:], start=2):
+            if "solve_many(" in block:
+                _check_solve_many(ns, block, problems)
+            else:
+                exec(compile(block, f"README.md[python {i}]", "exec"), ns)
+    finally:
+        pool.shutdown()
     N, nv = traj.q.shape
     assert ns["tau"].shape == (N, nv)
     np.testing.assert_allclose(ns["tau"], traj.tau, rtol=1e-12, atol=1e-9)
@@ -64,6 +79,30 @@ def test_python_examples_run(tmp_path, monkeypatch):
     np.testing.assert_allclose(
         ns["h"].qq, np.einsum("ki,kijl->kjl", traj.tau, ns["d2q"]), rtol=1e-9, atol=1e-9 * np.abs(ns["d2q"]).max()
     )
+
+
+class _FakeDistributed:
+    def __init__(self, pool):
+        self.pool = pool
+
+    def Client(self, address):  # noqa: N802  (distributed.Client)
+        return types.SimpleNamespace(get_executor=lambda: self.pool)
+
+
+def _check_solve_many(ns, block, problems):
+    """Each line of the solve_many example, run on its own, returns one result per problem, in order,
+    each equal to solve(problem) (README: "in order; each equals solve(problem)")."""
+    alone = [solve(p) for p in problems]
+    for line in block.strip().splitlines():
+        exec(line.split("#")[0], ns)
+        results = ns["results"]
+        assert len(results) == len(problems), line
+        for r, ref in zip(results, alone):
+            assert r.success, (line, r.message)
+            if "warm_start" not in line:
+                np.testing.assert_array_equal(r.x, ref.x, err_msg=line)
+            else:  # a different start converges to the same minimum
+                assert r.fun == pytest.approx(ref.fun, rel=1e-6), line
 
 
 def test_problem_file_block_is_the_shipped_lifting_problem():
