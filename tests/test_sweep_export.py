@@ -179,3 +179,19 @@ def test_npz_carries_locked_joints(tmp_path):
     motionopt.solve(lift(), max_iter=1).save(tmp_path / "l.json")
     with np.load(tmp_path / "l.npz") as z:
         assert z["locked_joint_names"].shape == (0,) and z["locked_q"].shape == (0,)
+
+
+def test_solve_progress_follows_the_gradient_on_a_log_scale():
+    from motionopt.batch.progress import SolveProgress
+
+    s = io.StringIO()
+    p = SolveProgress(1e-2, stream=s, delay=0.0)
+    for it, g in enumerate([1e2, 1e1, 1.0, 1e-1, 1e-3]):  # 0, 25, 50, 75, 100 % of the way (log scale)
+        p(dict(iteration=it, grad_norm=g))
+    p.close()
+    assert [ln.split()[1] for ln in s.getvalue().splitlines()] == ["25/100", "50/100", "75/100", "100/100"]
+    quiet = io.StringIO()
+    p = SolveProgress(1e-2, stream=quiet, delay=3600.0)  # a short run shows nothing
+    p(dict(iteration=0, grad_norm=1.0))
+    p(dict(iteration=1, grad_norm=1e-3))
+    assert quiet.getvalue() == ""

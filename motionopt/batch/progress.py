@@ -83,3 +83,42 @@ class Progress:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class SolveProgress:
+    """Progress of one long solve, as an iteration callback: the share of the way from the first
+    ‖∇J‖ down to ``tol`` on a log scale (Newton's last iterations take it most of the way at
+    once). Nothing shows during the first ``delay`` seconds, so short runs stay quiet."""
+
+    def __init__(self, tol: float, desc: str = "optimize", *, quiet: bool = False, delay: float = 2.0,
+                 stream: TextIO | None = None) -> None:  # fmt: skip
+        self.tol, self.desc, self.quiet, self.delay, self.stream = float(tol), desc, quiet, delay, stream
+        self.g0: float | None = None
+        self.t0 = time.perf_counter()
+        self.bar: Progress | None = None
+
+    def fraction(self, grad_norm: float) -> float:
+        """Share of the way from the first ‖∇J‖ to tol, in [0, 1]."""
+        import math
+
+        if self.g0 is None or not (grad_norm > 0 and math.isfinite(grad_norm)):
+            return 0.0
+        if grad_norm < self.tol or self.g0 <= self.tol:
+            return 1.0
+        return min(1.0, max(0.0, math.log(self.g0 / grad_norm) / math.log(self.g0 / self.tol)))
+
+    def __call__(self, info: dict) -> None:
+        g = float(info["grad_norm"])
+        if self.g0 is None:
+            self.g0 = g
+        if self.quiet or time.perf_counter() - self.t0 < self.delay:
+            return
+        if self.bar is None:
+            self.bar = Progress(100, self.desc, unit="%", stream=self.stream)
+        pct = int(100 * self.fraction(g) + 1e-9)  # 0.75 computed as 0.7499… is 75 %
+        if pct > self.bar.done:
+            self.bar.update(pct - self.bar.done, note=f"iteration {info['iteration']}, |grad J| = {g:.3g}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
