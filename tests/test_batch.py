@@ -149,17 +149,46 @@ def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
         np.testing.assert_array_equal(o.x, motionopt.solve(problems[i]).x)
 
 
-def test_dask_local_cluster_gives_the_serial_results():
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A LocalCluster on 127.0.0.1: 2 worker processes, 1 thread each, closed after the module."""
     distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0"
+    ) as cluster:
+        yield cluster
+
+
+def test_dask_local_cluster_gives_the_serial_results(dask_cluster):
+    import distributed
+
     serial = [motionopt.solve(p) for p in _problems()]
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster, timeout="60s") as client,
-    ):
+    with distributed.Client(dask_cluster, timeout="60s") as client:
         got = solve_many(_problems(), executor=client.get_executor())
         pids = set(client.run(os.getpid).values())
     assert len(pids) == 2 and os.getpid() not in pids
     for a, b in zip(got, serial):
         _same(a, b)
+
+
+def test_batch_command_on_a_dask_scheduler(dask_cluster, tmp_path):
+    from helpers import run_motionopt
+
+    from motionopt.batch.dataset import read_index
+
+    batch = tmp_path / "b.toml"
+    batch.write_text(f'problem = "{LIFT}"\n[[problems]]\nqf = [0.3, -0.4]\n[[problems]]\nqf = [-0.5, 0.6]\n')
+    out = tmp_path / "out"
+    r = run_motionopt("batch", batch, "-o", out, "--scheduler", dask_cluster.scheduler_address, "--quiet")
+    assert r.returncode == 0, r.stderr
+    index = read_index(out)
+    assert list(index["status"]) == ["converged", "converged"]
+    first = motionopt.solve(lift(qf=[0.3, -0.4]))
+    second = lift(qf=[-0.5, 0.6])  # warm-started from the first (the default --warm-start nearest)
+    ref = motionopt.solve(second, x0=warm_start_x(second, first.control_points(), first.problem.q0, first.problem.qf))
+    got = [motionopt.load_result(out / "results" / f"{pid}.json") for pid in index["id"]]
+    np.testing.assert_array_equal(got[0].x, first.x)
+    np.testing.assert_array_equal(got[1].x, ref.x)
+    bad = run_motionopt("batch", batch, "-o", tmp_path / "o2", "--scheduler", "tcp://127.0.0.1:9")
+    assert bad.returncode == 2 and bad.stderr.startswith("motionopt: error: --scheduler tcp://127.0.0.1:9: cannot")
+    assert bad.stderr.count("\n") == 1 and not (tmp_path / "o2").exists()

@@ -29,7 +29,7 @@ def scheduler_executor(address: str):
     except ImportError:  # pragma: no cover - a dependency
         raise MotionoptError("--scheduler needs Dask: pip install 'dask[distributed]'") from None
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout="5s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise MotionoptError(f"--scheduler {address}: cannot connect to a Dask scheduler ({exc})") from None
     return client.get_executor(), client

@@ -1,13 +1,13 @@
 """Many solves at once, on a local process pool or any :class:`concurrent.futures.Executor`
 (a Dask cluster: ``distributed.Client(address).get_executor()``), through one code path.
 
-The parent keeps at most one task per worker slot in flight, submits problems in list
-order (a warm-started problem once its seed is solved, :mod:`motionopt.batch.warm`) and
-hands each :class:`~motionopt.batch.worker.Outcome` to a callback as it arrives. A task
-whose worker process dies (killed, out of memory) is retried once on its own, so that a
-second death is certainly its own; then it is recorded as failed with the reason. A
-local pool that breaks is replaced; the other tasks it was running are retried the same
-way. Ctrl-C (``KeyboardInterrupt``) stops the local pool's workers at once and propagates.
+The parent keeps two tasks per worker slot in flight, submits problems in list order (a
+warm-started problem once its seed is solved, :mod:`motionopt.batch.warm`) and hands each
+:class:`~motionopt.batch.worker.Outcome` to a callback as it arrives. A task whose worker
+process dies (killed, out of memory) — or that was in flight in a local pool that broke — is
+retried once on its own, so that a second death is certainly its own; then it is recorded as
+failed with the reason. A local pool that breaks is replaced. Ctrl-C (``KeyboardInterrupt``)
+stops the local pool's workers at once and propagates.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from typing import Any
 from .worker import Outcome, Task, init_worker, run_task
 
 __all__ = ["WorkerPool", "execute"]
+
+QUEUED_PER_WORKER = 2  # tasks in flight per worker slot
 
 
 class WorkerPool:
@@ -45,16 +47,18 @@ class WorkerPool:
 
     @property
     def slots(self) -> int:
-        """Tasks kept in flight: one per worker process (per Dask worker thread)."""
+        """Tasks kept in flight: two per worker process (per Dask worker thread), so that a worker
+        finds its next task queued when it finishes one instead of waiting for a round trip to
+        this process (on a busy machine that wait cost a Dask run a quarter of its time)."""
         if self.owned:
-            return self.workers
+            return QUEUED_PER_WORKER * self.workers
         client = getattr(self.executor, "_client", None)  # distributed's ClientExecutor
         if client is not None:
             try:
-                return max(1, sum(client.nthreads().values()))
+                return QUEUED_PER_WORKER * max(1, sum(client.nthreads().values()))
             except Exception:  # a scheduler that does not answer: one at a time still works
                 return 1
-        return max(1, int(getattr(self.executor, "_max_workers", 0) or self.workers))
+        return QUEUED_PER_WORKER * max(1, int(getattr(self.executor, "_max_workers", 0) or self.workers))
 
     def submit(self, task: Task) -> Future:
         return self.executor.submit(run_task, task)
