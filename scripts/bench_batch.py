@@ -65,7 +65,8 @@ def main() -> int:
         import distributed
 
         cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                           dashboard_address="127.0.0.1:0")  # fmt: skip
+                                           dashboard_address="127.0.0.1:0",
+                                           death_timeout=60)  # fmt: skip
         client = distributed.Client(cluster)
         executor = client.get_executor()
         t_cold, first = _timed(lambda: motionopt.solve_many(tables, executor=executor, **options))

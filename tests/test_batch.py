@@ -154,7 +154,8 @@ def dask_cluster():
     """A LocalCluster on 127.0.0.1: 2 worker processes, 1 thread each, closed after the module."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0"
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+        death_timeout=60,  # workers end on their own if this process dies without closing the cluster
     ) as cluster:
         yield cluster
 
