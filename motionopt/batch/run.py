@@ -121,7 +121,8 @@ def run_batch(
         rec = read_record(outdir, it.id)
         if rec is not None and not (retry_failed and rec["status"] == 5):
             records[i] = rec
-            x = None if rec["status"] == 5 else problems[i].x_from_control_points(rec["control_points"])
+            solved = rec["status"] != 5 and problems[i] is not None
+            x = problems[i].x_from_control_points(rec["control_points"]) if solved else None
             done[i] = Outcome(i, x)
     skipped = len(records)
     options = {k: v for k, v in batch.solver.items()}
