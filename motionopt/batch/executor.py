@@ -40,6 +40,7 @@ class WorkerPool:
         self.owned = executor is None
         self.workers = workers or cpu_count()
         self.executor = self._new() if executor is None else executor
+        self._slots: int | None = None
 
     def _new(self) -> ProcessPoolExecutor:
         ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
@@ -49,7 +50,13 @@ class WorkerPool:
     def slots(self) -> int:
         """Tasks kept in flight: two per worker process (per Dask worker thread), so that a worker
         finds its next task queued when it finishes one instead of waiting for a round trip to
-        this process (on a busy machine that wait cost a Dask run a quarter of its time)."""
+        this process (on a busy machine that wait cost a Dask run a quarter of its time). Asked
+        of a Dask scheduler once (each question is a round trip)."""
+        if self._slots is None:
+            self._slots = self._count_slots()
+        return self._slots
+
+    def _count_slots(self) -> int:
         if self.owned:
             return QUEUED_PER_WORKER * self.workers
         client = getattr(self.executor, "_client", None)  # distributed's ClientExecutor
