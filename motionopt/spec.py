@@ -72,6 +72,13 @@ NPZ_RATE = 100  # [Hz] sampling rate of the trajectory NPZ beside a result JSON
 NPZ_MAX_SAMPLES = 100_001  # at most (100 Hz up to tf = 1000 s; longer motions more coarsely)
 LOG_EVERY_ITERATION = 10  # the iteration log prints every iteration for the first ten, then ≤ 1 line/s
 
+# ---- many problems (motionopt.batch) -----------------------------------------------------
+BATCH_WARM_START = "nearest"  # `motionopt batch`: seed from the nearest solved problem (docs/BENCHMARKS.md)
+LIMIT_MARGIN = 0.05  # batch files' "limits": this fraction of each joint's range is kept free at both ends
+DATASET_SAMPLES = 101  # load_dataset's common grid: evenly spaced in t/tf
+EXPORT_RATE = 500.0  # [Hz] `motionopt export --csv`
+SWEEP_OUT_DIR = "out/sweep"  # `motionopt sweep -o`
+
 
 def _type_name(value: Any) -> str:
     return type(value).__name__

@@ -195,3 +195,12 @@ def test_solve_progress_follows_the_gradient_on_a_log_scale():
     p(dict(iteration=0, grad_norm=1.0))
     p(dict(iteration=1, grad_norm=1e-3))
     assert quiet.getvalue() == ""
+
+
+def test_compare_and_batch_report_progress_on_stderr(tmp_path):
+    r = run_motionopt("compare", LIFT, "--methods", "newton", "bfgs", "--out-dir", tmp_path / "c")
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("compare:")]
+    assert [ln.split()[1] for ln in lines] == ["1/2", "2/2"] and "ETA" in lines[0]
+    r = run_motionopt("compare", LIFT, "--methods", "newton", "bfgs", "--out-dir", tmp_path / "c", "--quiet")
+    assert r.returncode == 0 and "compare:" not in r.stderr

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..exceptions import MotionoptError, did_you_mean
 from ..io_utils import read_input_bytes
+from ..spec import LIMIT_MARGIN
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -49,7 +50,6 @@ __all__ = ["Batch", "BatchItem", "canonical_table", "problem_id", "read_batch"]
 TOP_FIELDS = ("problem", "kind", "samples", "seed", "vary", "solver", "problems")
 VARIED = ("q0", "qf", "tf", "weights")
 KINDS = ("random", "grid")
-LIMIT_MARGIN = 0.05  # fraction of a joint's range kept free at each end by "limits"
 MAX_PROBLEMS = 1_000_000
 ID_LENGTH = 12  # hex digits of the sha256 of the canonical problem table
 _FLOAT_FIELDS = ("q0", "qf", "tf", "weights", "initial")

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..exceptions import MotionoptError
 from ..io_utils import atomic_write_text, read_input_bytes
+from ..spec import DATASET_SAMPLES
 
 __all__ = ["STATUS_NAMES", "Dataset", "load_dataset", "read_index", "write_index"]
 
@@ -32,7 +33,6 @@ MANIFEST, INDEX, RESULTS, FAILED_DIR = "batch.json", "index.csv", "results", "fa
 MANIFEST_SCHEMA, FAILURE_SCHEMA = "motionopt-batch", "motionopt-batch-failure"
 STATUS_NAMES = {0: "converged", 1: "max_iter", 2: "line_search_failed", 3: "not_finite", 4: "interrupted", 5: "failed"}
 INDEX_TAIL = ("J", "status", "iterations", "time", "warm_start", "message")
-GRID_SAMPLES = 101  # load_dataset's common grid: evenly spaced in t/tf
 
 
 def result_path(outdir: Path, pid: str) -> Path:
@@ -131,7 +131,7 @@ class Dataset:
         return len(self.index["id"])
 
 
-def load_dataset(outdir: str | os.PathLike, samples: int = GRID_SAMPLES) -> Dataset:
+def load_dataset(outdir: str | os.PathLike, samples: int = DATASET_SAMPLES) -> Dataset:
     """Read a batch folder: the index, and for every row its control points and its motion on
     a common grid of ``samples`` instants evenly spaced from 0 to its tf."""
     from ..results import load_result

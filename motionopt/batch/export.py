@@ -18,6 +18,7 @@ import numpy as np
 
 from ..exceptions import MotionoptError
 from ..io_utils import atomic_write_text
+from ..spec import EXPORT_RATE
 
 __all__ = ["export_csv", "full_trajectory", "sample_times"]
 
@@ -66,7 +67,7 @@ def full_trajectory(result, t: np.ndarray):
     return list(full.joint_names), _revolute(full), q, v, a, rnea(full, q, v, a)
 
 
-def export_csv(result, path: str | os.PathLike, rate: float = 500.0) -> Path:
+def export_csv(result, path: str | os.PathLike, rate: float = EXPORT_RATE) -> Path:
     """Write the CSV described in the module docstring (atomically); returns its path."""
     t = sample_times(result.problem.tf, float(rate))
     names, revolute, q, v, a, tau = full_trajectory(result, t)

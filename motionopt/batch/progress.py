@@ -113,9 +113,9 @@ class SolveProgress:
             self.g0 = g
         if self.quiet or time.perf_counter() - self.t0 < self.delay:
             return
-        if self.bar is None:
-            self.bar = Progress(100, self.desc, unit="%", stream=self.stream)
         pct = int(100 * self.fraction(g) + 1e-9)  # 0.75 computed as 0.7499… is 75 %
+        if self.bar is None:  # the rate and ETA count from here
+            self.bar = Progress(100, self.desc, unit="%", stream=self.stream, initial=pct)
         if pct > self.bar.done:
             self.bar.update(pct - self.bar.done, note=f"iteration {info['iteration']}, |grad J| = {g:.3g}")
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from ..exceptions import MotionoptError
 from ..io_utils import atomic_write_text
+from ..spec import BATCH_WARM_START
 from .config import Batch
 from .dataset import (
     FAILED_DIR,
@@ -86,7 +87,7 @@ def run_batch(
     *,
     workers: int | None = None,
     executor: Executor | None = None,
-    warm_start: str = "nearest",
+    warm_start: str = BATCH_WARM_START,
     quiet: bool = False,
     retry_failed: bool = False,
 ) -> BatchReport:

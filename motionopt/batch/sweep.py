@@ -16,11 +16,10 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import MotionoptError
-from ..spec import INITIAL
+from ..spec import INITIAL, LIMIT_CHECK_SAMPLES
 
 __all__ = ["SweepPoint", "limit_use", "parse_range", "sweep"]
 
-LIMIT_SAMPLES = 400  # instants of the motion where the limit use is evaluated
 LIMIT_KINDS = ("position", "velocity", "effort")
 
 
@@ -50,7 +49,7 @@ def parse_range(text: str, name: str) -> list[float]:
         raise MotionoptError(f"--{name} expects START:STOP:COUNT (e.g. 0.5:3.0:11) or a,b,c; got {text!r}") from None
 
 
-def limit_use(problem, x: np.ndarray, samples: int = LIMIT_SAMPLES) -> dict[str, tuple[float, str]]:
+def limit_use(problem, x: np.ndarray, samples: int = LIMIT_CHECK_SAMPLES) -> dict[str, tuple[float, str]]:
     """Largest use of each limit over the motion x of ``problem``: kind → (fraction, joint)."""
     r = problem.robot
     traj = problem.sample(x, samples)

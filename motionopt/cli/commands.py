@@ -6,6 +6,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..batch.progress import Progress as MethodsProgress
+from ..batch.progress import SolveProgress
 from ..exceptions import MotionoptError, did_you_mean
 from ..spec import METHODS
 from .exits import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
@@ -40,7 +42,16 @@ def optimize(args) -> int:
         print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
     progress = Progress(args.quiet)
     progress.header()
-    result = solve(problem, options, x0=x0, callback=progress)
+    bar = SolveProgress(options.tol, quiet=args.quiet)  # on stderr, once a run has taken a few seconds
+
+    def callback(info):
+        progress(info)
+        bar(info)
+
+    try:
+        result = solve(problem, options, x0=x0, callback=callback)
+    finally:
+        bar.close()
     write_outputs(result, out, plot, html, args.view, args.quiet, progress)
     if result.interrupted:
         return EXIT_INTERRUPTED
@@ -71,15 +82,22 @@ def compare_command(args) -> int:
     problem = MotionProblem.from_spec(spec)
     print(f"{problem}; J at the linear initial guess = {problem.cost(problem.initial_guess()):.6f}")
     progress = {m: Progress(args.quiet, prefix=f"{m:>9} ") for m in methods}
+    bar = MethodsProgress(len(methods), "compare", quiet=args.quiet, unit="method")
 
     def callback(method, info):
         if info["iteration"] == 0:
+            if method != methods[0]:
+                bar.update(1, note=f"{method} started")
             progress[method].header()
         progress[method](info)
         if info["iteration"] == 0:
             progress[method].last = time.perf_counter()
 
-    results = compare(problem, methods, options, max_iter=caps, callback=callback)
+    try:
+        results = compare(problem, methods, options, max_iter=caps, callback=callback)
+        bar.update(1)
+    finally:
+        bar.close()
     from ..io_utils import atomic_write_text
 
     # The runs are over: a (further) Ctrl-C or SIGTERM, or a closed stdout, must not stop the results

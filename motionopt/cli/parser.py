@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("robots", help="list shipped problems and loadable robots")
     p.set_defaults(func=robots_command)
-    from ..batch.commands import add_commands
+    from .batch import add_commands
 
     add_commands(sub)
     return parser

@@ -1,15 +1,13 @@
-"""The ``motionopt batch``, ``sweep`` and ``export`` subcommands."""
+"""The ``motionopt batch``, ``sweep`` and ``export`` subcommands (the work is in :mod:`motionopt.batch`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from ..batch.warm import WARM_STARTS
 from ..exceptions import MotionoptError
-from ..spec import METHODS
-from .warm import WARM_STARTS
-
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INTERRUPTED = 0, 1, 130
-DEFAULT_WARM_START = "nearest"  # measured: fewer iterations on talos_arm (docs/BENCHMARKS.md)
+from ..spec import BATCH_WARM_START, EXPORT_RATE, METHODS, SWEEP_OUT_DIR
+from .exits import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
 
 
 def _check_outdir(path: str) -> Path:
@@ -36,8 +34,8 @@ def scheduler_executor(address: str):
 
 
 def _batch(args) -> int:
-    from .config import read_batch
-    from .run import run_batch
+    from ..batch.config import read_batch
+    from ..batch.run import run_batch
 
     out = _check_outdir(args.output)
     if args.workers is not None and args.workers < 1:
@@ -62,7 +60,7 @@ def _batch(args) -> int:
         print(f"{text}\nmotionopt: interrupted with {left} problems left; rerun the same command to finish them")
         return EXIT_INTERRUPTED
     print(text)
-    from .dataset import read_index
+    from ..batch.dataset import read_index
 
     status = read_index(out)["status"]
     return EXIT_OK if (status == "converged").all() else EXIT_NOT_CONVERGED
@@ -72,10 +70,10 @@ def _sweep(args) -> int:
     import csv
     import io
 
+    from ..batch.progress import Progress
+    from ..batch.sweep import LIMIT_KINDS, format_sweep, parse_range, plot_sweep, sweep
     from ..io_utils import atomic_write_text
     from ..problem_file import read_problem_file
-    from .progress import Progress
-    from .sweep import LIMIT_KINDS, format_sweep, parse_range, plot_sweep, sweep
 
     given = [(f, v) for f, v in (("tf", args.tf), *([tuple(args.vary.split("=", 1))] if args.vary else [])) if v]
     if args.vary and "=" not in args.vary:
@@ -123,8 +121,8 @@ def _sweep(args) -> int:
 
 
 def _export(args) -> int:
+    from ..batch.export import export_csv
     from ..results import load_result
-    from .export import export_csv
 
     if not args.csv:
         raise MotionoptError("give --csv OUT.csv (where to write the samples)")
@@ -156,8 +154,8 @@ def add_commands(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (created; resumed if present)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:8786) instead of local workers")
-    p.add_argument("--warm-start", choices=WARM_STARTS, default=DEFAULT_WARM_START,
-                   help=f"seed each problem from its nearest solved neighbour (default {DEFAULT_WARM_START})")
+    p.add_argument("--warm-start", choices=WARM_STARTS, default=BATCH_WARM_START,
+                   help=f"seed each problem from its nearest solved neighbour (default {BATCH_WARM_START})")
     p.add_argument("--retry-failed", action="store_true", help="solve again the problems recorded as failed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_batch)
@@ -176,7 +174,7 @@ def add_commands(sub) -> None:
     p.add_argument("--max-iter", type=int, help="iteration cap per point")
     p.add_argument("--also-linear", action="store_true",
                    help="also solve each point from the linear guess and keep the lower J (2x the work)")
-    p.add_argument("-o", "--out-dir", default="out/sweep", help="where the outputs go (default out/sweep)")
+    p.add_argument("-o", "--out-dir", default=SWEEP_OUT_DIR, help=f"where the outputs go (default {SWEEP_OUT_DIR})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_sweep)
 
@@ -188,7 +186,7 @@ def add_commands(sub) -> None:
     )
     p.add_argument("result", help="result file (JSON)")
     p.add_argument("--csv", metavar="OUT.csv", help="the CSV to write")
-    p.add_argument("--rate", type=float, default=500.0, help="samples per second (default 500)")
+    p.add_argument("--rate", type=float, default=EXPORT_RATE, help=f"samples per second (default {EXPORT_RATE:g})")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_export)
 
