@@ -21,6 +21,7 @@ import pinocchio as pin
 from .dynamics import rnea, rnea_derivatives, rnea_second_order_contraction, rnea_second_order_derivatives
 from .exceptions import MotionoptError
 from .robot import Robot
+from .spec import CHECK_SAMPLES
 
 __all__ = ["CheckRow", "check_robot", "format_report", "pinocchio_second_order_fd", "random_states"]
 
@@ -121,7 +122,7 @@ def _row(name: str, x: np.ndarray, ref: np.ndarray, tol: float) -> CheckRow:
     return CheckRow(name, max_abs, max_rel, tol, bool(max_rel <= tol), samples=len(ref))
 
 
-def check_robot(robot: Robot, samples: int = 5, seed: int = 0) -> list[CheckRow]:
+def check_robot(robot: Robot, samples: int = CHECK_SAMPLES, seed: int = 0) -> list[CheckRow]:
     """Compare :mod:`motionopt.dynamics` with Pinocchio at ``samples`` random states.
 
     Raises:

@@ -149,7 +149,7 @@ def test_evaluate_shares_one_pass_and_matches_the_separate_calls():
 def _scanned_defaults() -> set:
     s = spec_module
     values = {s.CONTROL_POINTS, s.QUADRATURE, s.BOUNDARY, s.INITIAL, s.HESSIAN, s.METHOD, s.TOL, s.LINE_SEARCH}
-    values |= {s.SWITCH_RATIO, s.NPZ_RATE, s.SAMPLES, s.LIMIT_CHECK_SAMPLES, s.WOLFE_C1, s.WOLFE_C2}
+    values |= {s.SWITCH_RATIO, s.NPZ_RATE, s.SAMPLES, s.LIMIT_CHECK_SAMPLES, s.CHECK_SAMPLES, s.WOLFE_C1, s.WOLFE_C2}
     values |= {s.WOLFE_C2_STEEPEST, *s.DEFAULT_MAX_ITER.values(), *s.STUDY_MAX_ITER.values()}
     values |= {s.BATCH_WARM_START, s.LIMIT_MARGIN, s.DATASET_SAMPLES, s.EXPORT_RATE, s.SWEEP_OUT_DIR}
     return values
