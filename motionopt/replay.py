@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import numpy as np
 from .exceptions import MotionoptError
 from .results import load_result
 from .solvers import SolveResult
-from .viewer import serve, write_html
+from .viewer import keyframe_times, serve, write_html
 
 __all__ = ["replay"]
 
@@ -37,7 +38,13 @@ def replay(
         raise MotionoptError(
             f"the motion lasts {p.tf:g} s, too long to replay at {fps:g} frames/s (at most {MAX_FRAMES} frames)"
         )
-    t = np.linspace(0.0, p.tf, max(2, int(np.ceil(p.tf * fps)) + 1))
+    try:
+        rate = float(fps) if math.isfinite(float(fps)) and float(fps) > 0 else None
+    except (TypeError, ValueError):
+        rate = None
+    # sampled at the page's keyframe times, so the page shows the solved motion exactly there
+    # (a bad fps is reported by the viewer)
+    t = keyframe_times(p.tf, rate) if rate else np.array([0.0, p.tf])
     q = p.sample(result.x, t).q
     if html is not None:
         return write_html(p.robot, t, q, html, loop=loop, fps=fps)

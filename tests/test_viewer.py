@@ -24,7 +24,8 @@ import pytest
 
 from motionopt.exceptions import MotionoptError
 from motionopt.robot import load_robot
-from motionopt.viewer import LiveViewer, write_html
+from motionopt.viewer import LiveViewer, Poses, frame_swept_volume, write_html
+from motionopt.viewer.kinematics import FOV_Y
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM_URDF = ROOT / "robots" / "two_link_planar.urdf"
@@ -318,3 +319,104 @@ def test_serve_prints_url_and_stops_on_ctrl_c(tmp_path):
     while _port_accepts("127.0.0.1", port) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _port_accepts("127.0.0.1", port), "the meshcat server outlived serve()"
+
+
+# --------------------------------------------------------------------------- stick figure
+TREE_URDF = ROOT / "tests" / "data" / "prismatic_tree.urdf"
+
+
+def test_stick_figure_page_of_the_tree_robot(tmp_path):
+    bare = dataclasses.replace(load_robot(TREE_URDF), visual_model=None)
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.outer(_ramp(t, 1.0), [0.8, 0.4, 0.35, -0.9])
+    with pytest.warns(UserWarning, match="no visual geometry"):
+        page = write_html(bare, t, q, tmp_path / "tree.html", loop=False)
+    img = _screenshot(page, tmp_path, 3000)  # after the end: the last pose stays
+    assert (_colour(img, "orange") & _foreground(img)).sum() > 300
+
+
+# --------------------------------------------------------------------------- camera
+_HIDE_GRID = """<script>setInterval(function () {
+  try { ["Grid", "Axes"].forEach(function (n) { viewer.scene_tree.find([n]).set_property("visible", false); });
+        viewer.set_dirty(); } catch (e) {}
+}, 20);</script></body>"""
+
+
+def _robot_box(page: Path, tmp_path: Path, size: tuple[int, int] = (1024, 768)) -> tuple[float, ...]:
+    """Screenshot ``page`` at ``size`` with the grid and axes hidden (a test-only script added to a
+    copy); return the robot's pixel box as fractions of the view: top, bottom, left, right."""
+    from PIL import Image
+
+    shown = tmp_path / f"{page.stem}-nogrid.html"
+    shown.write_text(page.read_text().replace("</body>", _HIDE_GRID, 1))
+    out = tmp_path / f"{page.stem}-{size[0]}.png"
+    args = [a for a in _chromium_args(tmp_path, 3000) if not a.startswith("--window-size")]
+    subprocess.run([*args, f"--window-size={size[0]},{size[1]}", f"--screenshot={out}", shown.as_uri()], timeout=90)
+    img = np.asarray(Image.open(out).convert("RGB"), dtype=int)
+    fg = _foreground(img)
+    fg[:50] = False  # the overlays' rows (clock, controls button)
+    rows, cols = np.nonzero(fg)
+    H, W = img.shape[:2]
+    return rows.min() / H, rows.max() / H, cols.min() / W, cols.max() / W
+
+
+@pytest.mark.parametrize("name", ["ur5", "two_link"])
+def test_a_pose_is_centred_large_and_whole_in_the_page(name, tmp_path):
+    """A page of one pose (its swept volume is that pose) shows the robot in the middle of a
+    1024×768 view, large, and nowhere cut off."""
+    robot = load_robot("ur5" if name == "ur5" else ARM_URDF)
+    q = np.array([1.0, -1.2, 1.5, -0.8, 1.2, 0.5]) if name == "ur5" else np.array([0.3, 1.2])
+    top, bottom, left, right = _robot_box(write_html(robot, [0.0], [q], tmp_path / f"{name}.html"), tmp_path)
+    assert abs((top + bottom) / 2 - 0.5) < 0.08 and abs((left + right) / 2 - 0.5) < 0.08, (top, bottom, left, right)
+    assert bottom - top > 0.5 or right - left > 0.5, (top, bottom, left, right)
+    assert top > 50 / 768 + 0.01 and bottom < 0.98 and left > 0.02 and right < 0.98, (top, bottom, left, right)
+
+
+def _page_commands(page: Path) -> list[dict]:
+    """The meshcat commands embedded in a page (base64 msgpack, one per fetch)."""
+    import base64
+
+    import umsgpack
+
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page.read_text())
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_the_page_camera_frames_the_whole_motion(tmp_path):
+    """The camera of the page is the one framing every keyframe, not the first or the neutral pose."""
+    from motionopt.viewer.motion import resample
+
+    ur5 = load_robot("ur5")
+    t = np.linspace(0.0, 1.0, 21)
+    s = _ramp(t, 1.0)[:, None]
+    q = (1 - s) * ur5.neutral() + s * np.array([1.0, -1.2, 1.5, -0.8, 1.2, 0.5])
+    cmds = _page_commands(write_html(ur5, t, q, tmp_path / "ur5.html"))
+    _, qs = resample(t, q, 30)
+    target, position = frame_swept_volume(Poses(ur5, ur5.visual_model).sample_points(qs))
+    shift = [c for c in cmds if c["type"] == "set_transform" and c["path"] == "/meshcat"][-1]
+    np.testing.assert_allclose(np.reshape(shift["matrix"], (4, 4)).T[:3, 3], -target, atol=1e-6)
+    cam = [c for c in cmds if c["type"] == "set_property" and c["path"].endswith("rotated/<object>")]
+    pos = [c["value"] for c in cam if c["property"] == "position"][-1]
+    np.testing.assert_allclose(
+        pos, [position[0] - target[0], position[2] - target[2], -(position[1] - target[1])], atol=1e-6
+    )
+    assert [c["value"] for c in cam if c["property"] == "fov"][-1] == pytest.approx(np.degrees(FOV_Y))
+    first = frame_swept_volume(Poses(ur5, ur5.visual_model).sample_points(qs[:1]))[0]
+    assert np.linalg.norm(first - target) > 0.05  # the check can tell the whole motion from its start
+
+
+def test_a_motion_played_once_stays_at_its_end(arm, tmp_path):
+    """Played forwards and backwards the motion sweeps the same volume (same camera); after the
+    end each page shows its own last pose, not the pose before the animation."""
+    t, q = _arm_motion(1.0)
+    shots = []
+    for name, qq in (("forward", q), ("backward", q[::-1])):
+        page = write_html(arm, t, qq, tmp_path / f"{name}.html", loop=False)
+        shown = tmp_path / f"{name}-nogrid.html"
+        shown.write_text(page.read_text().replace("</body>", _HIDE_GRID, 1))
+        shots.append(_screenshot(shown, tmp_path, 4000))
+    assert _moved_pixels(shots[0], shots[1]) > 3000, "both pages end in the same pose"
+    for img in shots:
+        rows, cols = np.nonzero(_foreground(img)[50:])
+        H, W = img.shape[:2]
+        assert rows.max() + 50 < 0.98 * H and cols.min() > 0.02 * W and cols.max() < 0.98 * W  # not cut off
