@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import MotionoptError, did_you_mean
-from .urdf import example_robot_names, load_model
+from .exceptions import MotionoptError
+from .urdf import example_robot_names, load_model, lock_joints
 
 __all__ = [
     "PRISMATIC",
@@ -291,9 +291,9 @@ _LOADED: dict[tuple, Robot] = {}
 """Robots reloaded by unpickling in this process, by load arguments (see :meth:`Robot.__reduce__`)."""
 
 
-def _load_key(source: str, locked: dict[str, float], fixed_base: bool, gravity: np.ndarray) -> tuple:
-    locks = tuple(sorted((k, float(v)) for k, v in locked.items()))
-    return (source, locks, bool(fixed_base), tuple(float(g) for g in gravity))
+def _load_key(source: str, locked: dict[str, float], fixed_base: bool, gravity: np.ndarray | None) -> tuple:
+    locks = tuple(sorted((str(k), float(v)) for k, v in locked.items()))
+    return (str(source), locks, bool(fixed_base), None if gravity is None else tuple(float(g) for g in gravity))
 
 
 def load_robot_memoized(
@@ -302,14 +302,13 @@ def load_robot_memoized(
     """:func:`load_robot` (then :meth:`Robot.with_gravity` if ``gravity`` differs from the
     model's), once per process for each (source, lock, fixed_base, gravity)."""
     locked = dict(lock or {})
-    robot = None
-    if gravity is not None:
-        robot = _LOADED.get(_load_key(source, locked, fixed_base, gravity))
+    key = _load_key(source, locked, fixed_base, gravity)  # gravity None: as the file gives it
+    robot = _LOADED.get(key)
     if robot is None:
         robot = load_robot(source, lock=locked or None, fixed_base=fixed_base)
         if gravity is not None and not np.array_equal(robot.recursion_model.gravity, gravity):
             robot = robot.with_gravity(gravity)
-        robot = _LOADED.setdefault(_load_key(source, locked, fixed_base, robot.recursion_model.gravity), robot)
+        _LOADED[key] = robot
     return robot
 
 
@@ -345,38 +344,8 @@ def load_robot(
     """
     model, visual, name, src = load_model(source, fixed_base=fixed_base)
     if lock:
-        model, visual = _lock(model, visual, lock)
+        model, visual = lock_joints(model, visual, lock)
     return _from_model(model, visual, name, src, dict(lock or {}), fixed_base)
-
-
-def _lock(model: pin.Model, visual, lock: dict[str, float]):
-    q_ref = pin.neutral(model)
-    ids = []
-    for jname, value in lock.items():
-        if not model.existJointName(jname):
-            raise MotionoptError(
-                f"cannot lock joint {jname!r}: the robot has no such joint"
-                + did_you_mean(jname, [model.names[i] for i in range(1, model.njoints)])
-            )
-        jid = model.getJointId(jname)
-        joint = model.joints[jid]
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise MotionoptError(f"lock value of joint {jname!r} must be a number, got {value!r}") from None
-        if not np.isfinite(value):
-            raise MotionoptError(f"lock value of joint {jname!r} must be finite, got {value}")
-        if joint.nq == 1:
-            q_ref[joint.idx_q] = value
-        elif joint.nq == 2 and joint.nv == 1:
-            q_ref[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
-        # multi-dof joints are locked at their neutral configuration
-        ids.append(jid)
-    if visual is not None:
-        model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
-    else:
-        model = pin.buildReducedModel(model, ids, q_ref)
-    return model, visual
 
 
 def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, fixed_base: bool) -> Robot:

@@ -20,12 +20,13 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from .exceptions import MotionoptError, did_you_mean
 from .io_utils import path_exists, read_input_bytes
 
-__all__ = ["check_urdf_text", "example_robot_names", "load_model"]
+__all__ = ["check_urdf_text", "example_robot_names", "load_model", "lock_joints"]
 
 _URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
@@ -290,3 +291,41 @@ def _mesh_exists(uri: str, path: Path, dirs: list[str]) -> bool:
         uri = uri[len("file://") :]
     p = Path(uri)
     return p.exists() if p.is_absolute() else (path.parent / p).exists()
+
+
+def lock_joints(
+    model: pin.Model, visual: pin.GeometryModel | None, lock: dict[str, float]
+) -> tuple[pin.Model, pin.GeometryModel | None]:
+    """Fix the joints ``lock`` (name → value [rad or m]) with Pinocchio's ``buildReducedModel``;
+    multi-dof joints are fixed at their neutral configuration. The other joints keep their order.
+
+    Raises:
+        MotionoptError: an unknown joint name (with did-you-mean) or a non-finite value.
+    """
+    q_ref = pin.neutral(model)
+    ids = []
+    for jname, value in lock.items():
+        if not model.existJointName(jname):
+            raise MotionoptError(
+                f"cannot lock joint {jname!r}: the robot has no such joint"
+                + did_you_mean(jname, [model.names[i] for i in range(1, model.njoints)])
+            )
+        jid = model.getJointId(jname)
+        joint = model.joints[jid]
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise MotionoptError(f"lock value of joint {jname!r} must be a number, got {value!r}") from None
+        if not np.isfinite(value):
+            raise MotionoptError(f"lock value of joint {jname!r} must be finite, got {value}")
+        if joint.nq == 1:
+            q_ref[joint.idx_q] = value
+        elif joint.nq == 2 and joint.nv == 1:
+            q_ref[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
+        # multi-dof joints are locked at their neutral configuration
+        ids.append(jid)
+    if visual is not None:
+        model, visual = pin.buildReducedModel(model, visual, ids, q_ref)
+    else:
+        model = pin.buildReducedModel(model, ids, q_ref)
+    return model, visual

@@ -118,9 +118,9 @@ def test_a_lazy_import_closing_a_cycle_is_found(tmp_path):
     assert find_cycle(import_graph(pkg)) is None
 
 
-# Modules still over the limit, each owned by work in progress (robot.py,
-# viewer.py → a package); an entry that is no longer needed fails the test so the list shrinks.
-OVER_LIMIT_FOR_NOW = {"robot.py", "viewer.py"}
+# Modules allowed over the limit for now (none); an entry that is no longer needed fails the test
+# so the list shrinks.
+OVER_LIMIT_FOR_NOW: set[str] = set()
 MAX_LINES = 400
 
 

@@ -202,6 +202,19 @@ def test_unpickle_reloads_once_per_process(monkeypatch) -> None:
     np.testing.assert_array_equal(rnea(first, q, q, q), rnea(robot, q, q, q))
 
 
+def test_load_robot_memoized_loads_once(monkeypatch) -> None:
+    monkeypatch.setattr(robot_module, "_LOADED", {})
+    calls = []
+    real = robot_module.load_robot
+    monkeypatch.setattr(robot_module, "load_robot", lambda *a, **k: calls.append(a) or real(*a, **k))
+    a = robot_module.load_robot_memoized(TREE, (("side", 0.2),), False)  # lock as pairs, as batch passes it
+    b = robot_module.load_robot_memoized(TREE, {"side": 0.2}, False)
+    assert a is b and len(calls) == 1 and a.locked == {"side": 0.2}
+    g = np.array([0.0, 0.0, -1.62, 0.0, 0.0, 0.0])  # the Moon
+    c = robot_module.load_robot_memoized(TREE, {"side": 0.2}, False, g)
+    assert c is not a and len(calls) == 2 and np.array_equal(c.recursion_model.gravity, g)
+
+
 def test_pickle_keeps_gravity(monkeypatch) -> None:
     g = np.array([0.5, -1.0, -3.0, 0.1, 0.0, 0.2])
     robot = cached_robot("two_link").with_gravity(g)
