@@ -188,7 +188,8 @@ class ProblemSpec:
         line's) and build the spec. Unknown fields, missing required ones and wrong types
         raise :class:`MotionoptError` starting with ``where`` and naming the field (with the
         closest valid name for an unknown one). A ``solver`` table is checked
-        (:meth:`SolverOptions.from_dict`) but not kept: read it with :func:`solver_table`."""
+        (:meth:`SolverOptions.from_dict`) but not kept: build it with
+        ``SolverOptions.from_dict(table.get("solver", {}))`` (or :func:`motionopt.problem_file.read_spec`)."""
         _check_fields(table, PROBLEM_FIELDS, where)
         for key in REQUIRED:
             if key not in table:
@@ -201,7 +202,7 @@ class ProblemSpec:
             if isinstance(kw[key], str) and kw[key] != "neutral":
                 raise MotionoptError(f'{where}: field {key!r} must be a list of numbers or "neutral", got {kw[key]!r}')
         if isinstance(kw.get("initial"), str) and kw["initial"] != INITIAL:
-            raise MotionoptError(f'{where}: field \'initial\' must be "linear" or a list of control points')
+            raise MotionoptError(f"{where}: field 'initial' must be \"linear\" or a list of control points")
         if "boundary" in kw:
             _choice(where, "boundary", kw["boundary"], BOUNDARIES)
         if "hessian" in kw:
@@ -283,9 +284,8 @@ class SolverOptions:
         """Check a ``[solver]`` table (names, types, values; did-you-mean for a misspelt name
         or method) and build the options; messages start with ``where``."""
         _check_fields(table, SOLVER_FIELDS, where)
-        merged = SolverOptions()
-        merged = SimpleNamespace(**{**asdict(merged), **table})
-        _check_solver_values(merged, where)
+        # check with the caller's ``where`` before construction checks again with the generic one
+        _check_solver_values(SimpleNamespace(**{**asdict(cls()), **table}), where)
         return cls(**table)
 
     def to_dict(self) -> dict[str, Any]:
@@ -316,8 +316,3 @@ def _check_solver_values(o: Any, where: str) -> None:
     r = o.switch_ratio
     if isinstance(r, bool) or not isinstance(r, Real) or not 0 < r < 1:
         raise MotionoptError(f"{where}: field 'switch_ratio' must be a number between 0 and 1, got {r!r}")
-
-
-def solver_table(table: Mapping[str, Any]) -> Mapping[str, Any]:
-    """The ``[solver]`` table of a problem table (empty if there is none)."""
-    return table.get("solver", {})
