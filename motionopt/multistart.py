@@ -1,0 +1,146 @@
+"""Multi-start: the same problem solved from several starts in parallel, the best kept.
+
+Starts, in this order (``starts = K`` in all):
+
+0. the problem's own initial guess (the paper's linear interpolation, or the given one);
+1. for each joint j with a visible excursion in the solution x* of start 0, in the order of
+   the excursion's size: x* with joint j's excursion from the straight line mirrored,
+   P_cj ← ℓ_cj − (P*_cj − ℓ_cj) (ℓ the paper's linear guess) — the elbow folded the other way;
+2. random starts: a configuration q_r drawn uniformly within the joint limits (±π around
+   q0 and qf for unbounded joints) and the control points on the path q0 → q_r → qf,
+   from ``numpy.random.default_rng(seed)``.
+
+Start 0 is solved first (its solution defines the mirrored starts) together with the random
+ones; the mirrored starts follow. Each solve runs in a worker process of a
+:class:`concurrent.futures.ProcessPoolExecutor` with single-threaded BLAS. The results do not
+depend on the number of workers or the order they finish: the set of starts depends only on
+``seed`` and on the solution of start 0, and ties are broken by start index.
+
+Distinct minima: two converged solves found the same local minimum when their J agree to
+:data:`SAME_J` (relative) and their x to :data:`SAME_X` [rad] (∞-norm).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
+
+import numpy as np
+
+__all__ = ["SAME_J", "SAME_X", "distinct_minima", "mirrored_starts", "random_starts", "solve_starts"]
+
+SAME_J = 1e-6
+SAME_X = 1e-3
+EXCURSION = 1e-3  # [rad or m]: smaller excursions are not mirrored
+
+
+def _line(problem) -> np.ndarray:
+    """Control points ``(m, nv)`` of the paper's linear guess."""
+    s = np.arange(problem.m)[:, None] / (problem.m - 1)
+    P = problem.q0 + s * (problem.qf - problem.q0)
+    return P
+
+
+def mirrored_starts(problem, x_star: np.ndarray) -> list[np.ndarray]:
+    """One start per joint with an excursion ≥ :data:`EXCURSION`, largest excursion first."""
+    P = problem.control_points(x_star)
+    L = _line(problem)
+    E = P - L
+    size = np.max(np.abs(E[problem.free]), axis=0)
+    out = []
+    for j in np.argsort(-size, kind="stable"):
+        if size[j] < EXCURSION:
+            break
+        Q = P.copy()
+        Q[:, j] = L[:, j] - E[:, j]
+        out.append(problem.x_from_control_points(Q))
+    return out
+
+
+def random_starts(problem, count: int, seed: int | None) -> list[np.ndarray]:
+    """``count`` starts through a random configuration within the limits (seeded)."""
+    rng = np.random.default_rng(seed)
+    r = problem.robot
+    lo = np.where(np.isfinite(r.lower), r.lower, np.minimum(problem.q0, problem.qf) - np.pi)
+    hi = np.where(np.isfinite(r.upper), r.upper, np.maximum(problem.q0, problem.qf) + np.pi)
+    s = np.arange(problem.m)[:, None] / (problem.m - 1)
+    out = []
+    for _ in range(count):
+        qr = rng.uniform(lo, hi)
+        P = np.where(s <= 0.5, problem.q0 + 2 * s * (qr - problem.q0), qr + (2 * s - 1) * (problem.qf - qr))
+        out.append(problem.x_from_control_points(P))
+    return out
+
+
+def _solve_one(problem, options, x0):
+    """Worker task: one solve from x0; returns the picklable fields of the result."""
+    from threadpoolctl import threadpool_limits
+
+    from .solvers import solve
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        r = solve(problem, options, x0=x0)
+    return {k: r[k] for k in r.keys() if k != "problem"}
+
+
+def _init_worker() -> None:
+    os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
+
+
+def solve_starts(
+    problem, options, starts: int, seed: int | None, workers: int | None = None, executor: Executor | None = None
+) -> tuple[list[dict], list[np.ndarray]]:
+    """Solve from ``starts`` starts; returns (results as dicts, starts), both in start order."""
+    n_random = max(0, starts - 1 - problem.nv) if starts > 1 else 0
+    first = [problem.initial_guess()] + random_starts(problem, starts - 1, seed)[:n_random]
+    own = executor is None
+    if own:
+        workers = workers or min(starts, os.cpu_count() or 1)
+        executor = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
+    try:
+        futures = [executor.submit(_solve_one, problem, options, x0) for x0 in first]
+        r0 = futures[0].result()
+        mirrored = mirrored_starts(problem, r0["x"])[: starts - 1 - n_random]
+        # fill up with more random starts where fewer joints moved than there are places
+        extra = starts - len(first) - len(mirrored)
+        more = random_starts(problem, n_random + extra, seed)[n_random:] if extra > 0 else []
+        later = [executor.submit(_solve_one, problem, options, x0) for x0 in mirrored + more]
+        results = [f.result() for f in futures]
+        later_results = [f.result() for f in later]
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    k = len(mirrored)
+    # start order: the problem's guess, the mirrored starts, the random ones
+    ordered = [results[0]] + later_results[:k] + results[1:] + later_results[k:]
+    x0s = [first[0]] + mirrored + first[1:] + more
+    return ordered, x0s
+
+
+def distinct_minima(results: list[dict]) -> list[dict]:
+    """The distinct local minima among converged results, best first:
+    ``{"fun", "x", "grad_norm", "count", "starts"}`` (``starts``: indices into ``results``)."""
+    minima: list[dict] = []
+    for i in sorted(range(len(results)), key=lambda i: (results[i]["fun"], i)):
+        r = results[i]
+        if not r["success"] or not np.isfinite(r["fun"]):
+            continue
+        for m in minima:
+            if (
+                abs(r["fun"] - m["fun"]) <= SAME_J * max(abs(m["fun"]), 1e-300)
+                and np.max(np.abs(np.asarray(r["x"]) - m["x"])) <= SAME_X
+            ):
+                m["count"] += 1
+                m["starts"].append(i)
+                break
+        else:
+            minima.append(
+                {
+                    "fun": float(r["fun"]),
+                    "x": np.asarray(r["x"]),
+                    "grad_norm": float(r["grad_norm"]),
+                    "count": 1,
+                    "starts": [i],
+                }
+            )
+    return minima
