@@ -19,6 +19,7 @@ from types import SimpleNamespace
 from typing import Any
 
 from .exceptions import MotionoptError, did_you_mean
+from .stopping import StoppingRule
 
 __all__ = [
     "BOUNDARIES",
@@ -27,13 +28,17 @@ __all__ = [
     "LINE_SEARCHES",
     "METHODS",
     "NPZ_RATE",
+    "PAPER_METHODS",
+    "STOPPING_RULES",
     "STUDY_MAX_ITER",
     "ProblemSpec",
     "SolverOptions",
 ]
 
 # ---- choices ---------------------------------------------------------------------------
-METHODS = ("newton", "bfgs", "steepest", "hybrid")
+METHODS = ("trust-region", "newton", "bfgs", "steepest", "hybrid")
+PAPER_METHODS = ("newton", "bfgs", "steepest", "hybrid")  # the paper's line-search methods: `compare`
+STOPPING_RULES = ("relative", "absolute")
 LINE_SEARCHES = ("exact", "wolfe")
 BOUNDARIES = ("rest", "position")
 HESSIANS = ("exact", "gauss-newton")
@@ -48,11 +53,17 @@ INITIAL = "linear"
 HESSIAN = "exact"
 
 # ---- defaults of a solve ---------------------------------------------------------------
-METHOD = "newton"
-TOL = 1e-2  # the paper's stopping rule ‖∇J‖ < 1e-2
+METHOD = "trust-region"  # trust-region Newton (docs/BENCHMARKS.md: fewer iterations, lower minima)
+TOL = 1e-2  # the paper's absolute stopping rule ‖∇J‖ < 1e-2 [units of ∇J]
+RTOL = 1e-6  # the relative rule ‖∇J‖ ≤ rtol·|J| [1/rad] (motionopt.stopping)
+RADIUS = 1.0  # [rad or m] the first trust-region radius (scipy's trust-exact starts there too)
+MAX_RADIUS = 1e3  # [rad or m] its cap
+COARSE = 10  # trust-region: control points of the coarse stage, used from 2·COARSE control points on
+STARTS = 1  # multi-start: starts solved
+SEED = 0  # multi-start: seed of the random starts
 LINE_SEARCH = "wolfe"
 SWITCH_RATIO = 1e-2  # hybrid: BFGS until ‖g‖ ≤ switch_ratio·‖g₀‖, then Newton
-DEFAULT_MAX_ITER = {"newton": 200, "hybrid": 200, "bfgs": 1000, "steepest": 5000}
+DEFAULT_MAX_ITER = {"trust-region": 200, "newton": 200, "hybrid": 200, "bfgs": 1000, "steepest": 5000}
 # the paper's study (`motionopt compare`): steepest descent is capped lower, it never converges
 STUDY_MAX_ITER = {"steepest": 1000}
 
@@ -95,7 +106,13 @@ def _check_fields(table: Mapping, table_fields: dict, where: str) -> None:
             raise MotionoptError(f"{where}: field {key!r} must be {what}, got {_type_name(value)} {value!r}")
 
 
-_NOUNS = {"method": "method", "line_search": "line search", "boundary": "boundary", "hessian": "Hessian kind"}
+_NOUNS = {
+    "method": "method",
+    "stop": "stopping rule",
+    "line_search": "line search",
+    "boundary": "boundary",
+    "hessian": "Hessian kind",
+}
 
 
 def _choice(where: str, key: str, value: str, choices: tuple[str, ...]) -> None:
@@ -237,11 +254,19 @@ class ProblemSpec:
 
 # =========================================================================== SolverOptions
 SOLVER_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
-    "method": ((str,), "newton, bfgs, steepest or hybrid"),
+    "method": ((str,), "trust-region, newton, bfgs, steepest or hybrid"),
+    "stop": ((str,), '"relative" or "absolute"'),
     "tol": ((int, float), "a positive number"),
+    "rtol": ((int, float), "a positive number"),
     "max_iter": ((int,), "a non-negative integer"),
     "line_search": ((str,), '"exact" or "wolfe"'),
     "switch_ratio": ((int, float), "a number between 0 and 1"),
+    "radius": ((int, float), "a positive number [rad]"),
+    "max_radius": ((int, float), "a positive number [rad]"),
+    "coarse": ((int,), "a non-negative integer (0: no coarse stage)"),
+    "starts": ((int,), "a positive integer"),
+    "seed": ((int,), "an integer"),
+    "workers": ((int,), "a positive integer"),
 }
 
 
@@ -250,27 +275,55 @@ class SolverOptions:
     """How to solve: the ``[solver]`` table of a problem file, the options of :func:`motionopt.solve`.
 
     Attributes:
-        method: ``"newton"`` (modified Newton, exact Hessian), ``"bfgs"``, ``"steepest"`` or
-            ``"hybrid"`` (BFGS until ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then Newton).
-        tol: stop when ‖∇J‖ < tol (the paper's 1e-2).
+        method: ``"trust-region"`` (trust-region Newton on the exact Hessian, the default),
+            ``"newton"`` (the paper's modified Newton with a line search), ``"bfgs"``,
+            ``"steepest"`` or ``"hybrid"`` (BFGS until ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then Newton).
+        stop: ``"relative"`` (‖∇J‖ ≤ rtol·|J|, independent of the robot's scale) or
+            ``"absolute"`` (the paper's ‖∇J‖ < tol); see :mod:`motionopt.stopping`.
+            ``None`` (the default) is ``"absolute"`` when ``tol`` is given, else ``"relative"``.
+        tol: the absolute rule's tolerance [units of ∇J] (the paper's 1e-2).
+        rtol: the relative rule's tolerance [1/rad].
         max_iter: iteration cap; ``None`` takes the method's default (:data:`DEFAULT_MAX_ITER`:
             200 for newton and hybrid, 1000 for bfgs, 5000 for steepest).
         line_search: ``"wolfe"`` (strong Wolfe) or ``"exact"`` (the paper's argmin α).
         switch_ratio: the hybrid's switch from BFGS to Newton, in (0, 1).
+        radius, max_radius: trust-region: the first radius and its cap [rad or m].
+        coarse: trust-region: control points of a coarse stage solved first (used when the
+            problem has at least twice as many; 0 turns it off).
+        starts: solves from this many starts (multi-start, :mod:`motionopt.solvers.multistart`);
+            seed: of the random starts; workers: processes (``None``: one per start, at most
+            the number of CPUs).
+
+    Giving ``tol`` to :meth:`replace` or in a ``[solver]`` table without ``stop`` selects the
+    absolute rule, giving ``rtol`` the relative one, so ``solve(problem, tol=1e-6)`` means
+    what it meant before the relative rule existed.
 
     Values are checked on construction (:class:`MotionoptError` naming the option).
     """
 
     method: str = METHOD
-    tol: float = TOL
+    tol: float | None = None
     max_iter: int | None = None
     line_search: str = LINE_SEARCH
     switch_ratio: float = SWITCH_RATIO
+    stop: str | None = None
+    rtol: float = RTOL
+    radius: float = RADIUS
+    max_radius: float = MAX_RADIUS
+    coarse: int = COARSE
+    starts: int = STARTS
+    seed: int = SEED
+    workers: int | None = None
 
     def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.stop is None:
+            set_(self, "stop", "relative" if self.tol is None else "absolute")
+        if self.tol is None:
+            set_(self, "tol", TOL)
         _check_solver_values(self, "solver options")
-        object.__setattr__(self, "tol", float(self.tol))
-        object.__setattr__(self, "switch_ratio", float(self.switch_ratio))
+        for name in ("tol", "switch_ratio", "rtol", "radius", "max_radius"):
+            set_(self, name, float(getattr(self, name)))
         if self.max_iter is not None:
             object.__setattr__(self, "max_iter", int(self.max_iter))
 
@@ -284,16 +337,14 @@ class SolverOptions:
         """Check a ``[solver]`` table (names, types, values; did-you-mean for a misspelt name
         or method) and build the options; messages start with ``where``."""
         _check_fields(table, SOLVER_FIELDS, where)
+        table = _implied_stop(dict(table))
         # check with the caller's ``where`` before construction checks again with the generic one
         _check_solver_values(SimpleNamespace(**{**asdict(cls()), **table}), where)
         return cls(**table)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``[solver]`` table; ``max_iter`` is left out when it is the method's default (``None``)."""
-        out = asdict(self)
-        if out["max_iter"] is None:
-            del out["max_iter"]
-        return out
+        """The ``[solver]`` table; ``max_iter`` and ``workers`` are left out at their default (``None``)."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
 
     def replace(self, **changes: Any) -> SolverOptions:
         """A copy with ``changes`` (``None`` values are ignored), checked."""
@@ -301,13 +352,43 @@ class SolverOptions:
         for key in changes:
             if key not in names:
                 raise MotionoptError(f"unknown solver option {key!r}{did_you_mean(key, names)}")
-        return SolverOptions(**{**asdict(self), **{k: v for k, v in changes.items() if v is not None}})
+        changes = _implied_stop({k: v for k, v in changes.items() if v is not None})
+        return SolverOptions(**{**asdict(self), **changes})
+
+    def stopping_rule(self, f0: float) -> StoppingRule:
+        """The :class:`~motionopt.stopping.StoppingRule` of a run that starts at J = f0."""
+        return StoppingRule(self.stop, self.tol, self.rtol, float(f0))
+
+
+def _implied_stop(changes: dict[str, Any]) -> dict[str, Any]:
+    """``tol`` without ``stop`` selects the absolute rule, ``rtol`` the relative one."""
+    if "stop" not in changes:
+        if "tol" in changes:
+            changes["stop"] = "absolute"
+        elif "rtol" in changes:
+            changes["stop"] = "relative"
+    return changes
 
 
 def _check_solver_values(o: Any, where: str) -> None:
     _choice(where, "method", o.method, METHODS)
     _choice(where, "line_search", o.line_search, LINE_SEARCHES)
-    tol = o.tol
+    if o.stop is not None:
+        _choice(where, "stop", o.stop, STOPPING_RULES)
+    for name in ("rtol", "radius", "max_radius"):
+        v = getattr(o, name)
+        if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v) or v <= 0:
+            raise MotionoptError(f"{where}: field {name!r} must be a positive number, got {v!r}")
+    for name, low in (("coarse", 0), ("starts", 1), ("workers", 1)):
+        v = getattr(o, name)
+        if v is None and name == "workers":
+            continue
+        if isinstance(v, bool) or not isinstance(v, Integral) or v < low:
+            what = "a non-negative" if low == 0 else "a positive"
+            raise MotionoptError(f"{where}: field {name!r} must be {what} integer, got {v!r}")
+    if isinstance(o.seed, bool) or not isinstance(o.seed, Integral):
+        raise MotionoptError(f"{where}: field 'seed' must be an integer, got {o.seed!r}")
+    tol = TOL if o.tol is None else o.tol
     if isinstance(tol, bool) or not isinstance(tol, Real) or not math.isfinite(tol) or tol <= 0:
         raise MotionoptError(f"{where}: field 'tol' must be a positive number, got {tol!r}")
     mi = o.max_iter

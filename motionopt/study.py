@@ -9,14 +9,14 @@ import numpy as np
 
 from .problem import MotionProblem
 from .solvers import SolveResult, solve
-from .spec import METHODS, STUDY_MAX_ITER, SolverOptions
+from .spec import PAPER_METHODS, STUDY_MAX_ITER, SolverOptions
 
 __all__ = ["compare", "describe_minimum", "format_table", "joint_units"]
 
 
 def compare(
     problem: MotionProblem,
-    methods: Sequence[str] = METHODS,
+    methods: Sequence[str] = PAPER_METHODS,
     options: SolverOptions | None = None,
     *,
     tol: float | None = None,
@@ -25,6 +25,9 @@ def compare(
     callback: Callable[[str, dict], None] | None = None,
 ) -> dict[str, SolveResult]:
     """Run ``methods`` on ``problem``, each from its initial guess with the same options.
+
+    The paper's study: its four line-search methods by default and its absolute stopping rule
+    ‖∇J‖ < tol (``stop="absolute"`` whatever ``options`` say), so the table keeps its numbers.
 
     Args:
         options: the options every run shares (its ``method`` is replaced by each of
@@ -38,7 +41,8 @@ def compare(
     is interrupted (Ctrl-C) ends the comparison; the results so far are returned, the last
     one marked ``interrupted``.
     """
-    options = (options or SolverOptions()).replace(tol=tol, line_search=line_search)
+    options = (options or SolverOptions()).replace(stop="absolute", line_search=line_search)
+    options = options.replace(tol=tol, stop="absolute")
     results: dict[str, SolveResult] = {}
     for method in methods:
         cap = (max_iter or {}).get(method)

@@ -24,15 +24,15 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import scipy.optimize  # noqa: E402
-from threadpoolctl import threadpool_limits  # noqa: E402
+import numpy as np
+import scipy.optimize
+from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import source_state, thread_settings  # noqa: E402
+from benchlib import source_state, thread_settings
 
-import motionopt  # noqa: E402
-from motionopt.problem_file import load_problem  # noqa: E402
+import motionopt
+from motionopt.problem_file import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PANDA = {
@@ -115,7 +115,7 @@ def main() -> None:
                 if cname != "panda" and "no coarse" in sname:
                     continue  # the coarse stage applies only from 20 control points on
                 runs = [run(problem, target) for _ in range(args.repeat)]
-                nit, nh, nf, fun, gn, _, _, msg = runs[0]
+                nit, nh, nf, fun, gn = runs[0][:5]
                 t = statistics.median(r[5] for r in runs)
                 hits = [r[6] for r in runs if r[6] is not None]
                 hit = f"{statistics.median(hits):.3f}" if hits else "—"

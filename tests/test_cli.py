@@ -77,7 +77,7 @@ def test_optimize_writes_result_and_plot(optimized):
     assert doc["success"] is True
     res = load_result(out)
     assert res.success and res.grad_norm < 1e-2
-    assert res.method == "newton"  # the file's [solver] method
+    assert res.method == "trust-region"  # the file's [solver] method
     # the summary's J is the saved J
     m = re.search(r"J = ([0-9.eE+-]+)", proc.stdout)
     assert m and float(m.group(1)) == pytest.approx(res.fun, rel=1e-9)
@@ -104,7 +104,7 @@ def test_optimize_not_converged_exits_1():
     )
     text = proc.stdout + proc.stderr
     # it says it stopped at the cap with the gradient still above tol, and does not claim convergence
-    assert re.search(r"stopped at max_iter = 2 with ‖g‖ = \S+ ≥ tol", text), text
+    assert re.search(r"stopped at max_iter = 2 with ‖g‖ = \S+ (≥ tol|> rtol·\|J\|)", text), text
     assert "converged:" not in text
     assert _iterations(text) == 2
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionopt.trust_step import banded_matvec, solve_trust_region_subproblem, to_banded
+from motionopt.solvers.trust_step import banded_matvec, solve_trust_region_subproblem, to_banded
 
 
 def _banded_symmetric(rng, n, bw, shift):

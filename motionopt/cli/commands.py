@@ -9,7 +9,7 @@ from pathlib import Path
 from ..batch.progress import Progress as MethodsProgress
 from ..batch.progress import SolveProgress
 from ..exceptions import MotionoptError, did_you_mean
-from ..spec import METHODS
+from ..spec import METHODS, PAPER_METHODS
 from .exits import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
 from .inputs import locks, problem_from_args
 from .outputs import DeferredInterrupts, check_out_dir, check_output, write_outputs
@@ -70,7 +70,7 @@ def compare_command(args) -> int:
 
     spec, options = read_spec(args.problem)
     options = options.replace(tol=args.tol, line_search=args.line_search)
-    methods = args.methods or list(METHODS)
+    methods = args.methods or list(PAPER_METHODS)
     for m in methods:
         if m not in METHODS:
             raise MotionoptError(

@@ -1,11 +1,15 @@
-"""Descent methods of the paper (section 3) on a :class:`~motionopt.problem.MotionProblem`:
-steepest descent, BFGS, modified Newton, and the BFGS→Newton hybrid of its conclusion.
+"""Solvers on a :class:`~motionopt.problem.MotionProblem`: trust-region Newton on the exact
+banded Hessian (the default, :mod:`.trust_region`), and the descent methods of the paper
+(section 3): steepest descent, BFGS, modified Newton, and the BFGS→Newton hybrid of its
+conclusion.
 
-All stop when ‖∇J‖ < ``tol`` (the paper uses 1e-2) or after ``max_iter`` iterations and
-return a :class:`SolveResult` shaped like scipy's ``OptimizeResult``. One module per method
+All stop by a rule of :mod:`motionopt.stopping` (relative by default; the paper's ‖∇J‖ < 1e-2 on
+request) or after ``max_iter`` iterations and return a :class:`SolveResult` shaped like
+scipy's ``OptimizeResult``. One module per method
 (:mod:`.steepest`, :mod:`.bfgs`, :mod:`.newton`, :mod:`.hybrid`), the loop they share
 (:mod:`.driver`), the line searches (:mod:`.linesearch`), the counted objective of a run
-(:mod:`.objective`) and the result with its status codes (:mod:`.result`).
+(:mod:`.objective`), the result with its status codes (:mod:`.result`) and multi-start
+(:mod:`.multistart`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from .newton import Newton, newton_direction, to_banded
 from .objective import Objective
 from .result import SolveResult
 from .steepest import Steepest
+from .trust_region import run_trust_region
 
 __all__ = ["METHODS", "Objective", "SolveResult", "SolverOptions", "newton_direction", "solve", "to_banded"]
 
@@ -52,22 +57,29 @@ def solve(
     """Minimize J over the free control points of ``problem``.
 
     Args:
-        options: a :class:`~motionopt.spec.SolverOptions` (default ``SolverOptions()``: newton,
-            tol 1e-2, the method's iteration cap, strong Wolfe line search), or a method name.
+        options: a :class:`~motionopt.spec.SolverOptions` (default ``SolverOptions()``:
+            trust-region Newton, the relative stopping rule, the method's iteration cap), or a
+            method name.
         x0: start (default ``problem.initial_guess()``).
-        callback: called after every iteration with that iteration's history entry.
-        **overrides: options to change, by name: ``method`` (``"newton"``: modified Newton,
-            exact Hessian, see :func:`newton_direction`; ``"bfgs"``; ``"steepest"``;
-            ``"hybrid"``: BFGS until ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then Newton), ``tol``
-            (stop when ‖∇J‖ < tol), ``max_iter`` (``None``: 200 for newton and hybrid, 1000
-            for bfgs, 5000 for steepest), ``line_search`` (``"wolfe"``, strong Wolfe, or
-            ``"exact"``, the paper's argmin α; on both shipped problems Wolfe needs 2–12× fewer
-            J evaluations, ``scripts/compare_line_searches.py``), ``switch_ratio``.
+        callback: called after every iteration with that iteration's history entry (not with
+            ``starts`` > 1: the starts run in other processes).
+        **overrides: options to change, by name (see :class:`~motionopt.spec.SolverOptions`):
+            ``method`` (``"trust-region"``: trust-region Newton on the exact banded Hessian,
+            :mod:`.trust_region`; ``"newton"``: the paper's modified Newton, see
+            :func:`newton_direction`; ``"bfgs"``; ``"steepest"``; ``"hybrid"``: BFGS until
+            ‖g‖ ≤ ``switch_ratio``·‖g₀‖, then Newton), ``stop`` (``"relative"``: ‖∇J‖ ≤ rtol·|J|;
+            ``"absolute"``: the paper's ‖∇J‖ < tol), ``tol`` (selects the absolute rule),
+            ``rtol``, ``max_iter`` (``None``: 200 for trust-region, newton and hybrid, 1000 for
+            bfgs, 5000 for steepest), ``line_search`` (``"wolfe"``, strong Wolfe, or ``"exact"``,
+            the paper's argmin α), ``switch_ratio``, ``radius``, ``max_radius``, ``coarse``,
+            ``starts``, ``seed``, ``workers``.
 
     Returns:
         :class:`SolveResult`. Ctrl-C during the run returns the best iterate with
         ``status = 4`` (interrupted) instead of raising. The problem is not changed: the
-        evaluation counts and the cache belong to the run (:class:`Objective`).
+        evaluation counts and the cache belong to the run (:class:`Objective`). With
+        ``starts`` > 1 it is the best of the starts and carries ``minima``
+        (:func:`.multistart.solve_multistart`).
 
     BLAS runs single-threaded during the solve (:mod:`threadpoolctl`): the matrices are
     small, and on a busy 2-core machine threaded OpenBLAS made a 7-dof Newton solve 3×
@@ -85,6 +97,12 @@ def solve(
     x = problem.initial_guess() if x0 is None else np.asarray(x0, dtype=float).copy()
     if x.shape != (problem.size,):
         raise MotionoptError(f"x0 must have shape ({problem.size},), got {x.shape}")
+    if options.starts > 1:
+        from .multistart import solve_multistart
+
+        return solve_multistart(problem, options, x)
     objective = Objective(problem)
     with threadpool_limits(limits=1, user_api="blas"):
+        if options.method == "trust-region":
+            return run_trust_region(objective, options, x, callback, own_start=x0 is None)
         return run(objective, _direction(options, objective), options, x, callback)

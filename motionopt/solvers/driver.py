@@ -3,8 +3,9 @@ stopping rule, the history and the best iterate (paper, section 3).
 
 A method is a :class:`Direction`: it proposes a search direction d and a first trial step
 α₀ at the current iterate and learns from the accepted step. The loop is the same for all:
-stop when ‖∇J‖ < tol; restart from −g where d is not a descent direction; search along d;
-stop with the last finite iterate where the search fails or the gradient is not finite.
+stop by the options' rule (:mod:`motionopt.stopping`); restart from −g where d is not a
+descent direction; search along d; stop with the last finite iterate where the search fails
+or the gradient is not finite.
 """
 
 from __future__ import annotations
@@ -138,12 +139,13 @@ def run(
 
 
 def _iterate(r: _Run, method: Direction, max_iter: int) -> tuple[int, str]:
-    obj, tol, line_search = r.objective, r.options.tol, r.options.line_search
+    obj, line_search = r.objective, r.options.line_search
     x, f, g = r.x, r.f, r.g
+    rule = r.options.stopping_rule(f)
     for it in range(max_iter):
         gnorm = np.linalg.norm(g)
-        if gnorm < tol:
-            return CONVERGED, status_message(CONVERGED, gnorm=gnorm, tol=tol)
+        if rule.met(f, g):
+            return CONVERGED, rule.describe(f, g)
         try:
             d, alpha0, modified = method.direction(it, x, g, gnorm)
         except Stop as stop:
@@ -164,7 +166,6 @@ def _iterate(r: _Run, method: Direction, max_iter: int) -> tuple[int, str]:
         method.update(it, x_new - x, g_new - g, ls.alpha)
         x, f, g = x_new, ls.fun, g_new
         r.record(x, f, g, ls.alpha, method.name, modified)
-    gnorm = np.linalg.norm(g)
-    if gnorm < tol:
-        return CONVERGED, status_message(CONVERGED, gnorm=gnorm, tol=tol)
-    return MAX_ITER, status_message(MAX_ITER, max_iter=max_iter, gnorm=gnorm, tol=tol)
+    if rule.met(f, g):
+        return CONVERGED, rule.describe(f, g)
+    return MAX_ITER, f"stopped at max_iter = {max_iter} with {rule.not_met(f, g)}"

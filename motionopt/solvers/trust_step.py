@@ -21,17 +21,9 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.blas import dsbmv
 
+from .newton import to_banded
+
 __all__ = ["TrustRegionStep", "banded_matvec", "solve_trust_region_subproblem", "to_banded"]
-
-
-def to_banded(H: np.ndarray, bandwidth: int) -> np.ndarray:
-    """Lower band storage ``(bandwidth + 1, n)`` of a symmetric matrix: ``ab[k, j] = H[j + k, j]``."""
-    n = H.shape[0]
-    bw = min(bandwidth, n - 1)
-    ab = np.zeros((bw + 1, n))
-    for k in range(bw + 1):
-        ab[k, : n - k] = np.diagonal(H, -k)
-    return ab
 
 
 def banded_matvec(ab: np.ndarray, p: np.ndarray) -> np.ndarray:

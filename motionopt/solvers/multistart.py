@@ -22,12 +22,21 @@ Distinct minima: two converged solves found the same local minimum when their J 
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 
-__all__ = ["SAME_J", "SAME_X", "distinct_minima", "mirrored_starts", "random_starts", "solve_starts"]
+__all__ = [
+    "SAME_J",
+    "SAME_X",
+    "distinct_minima",
+    "mirrored_starts",
+    "random_starts",
+    "solve_multistart",
+    "solve_starts",
+]
 
 SAME_J = 1e-6
 SAME_X = 1e-3
@@ -73,38 +82,49 @@ def random_starts(problem, count: int, seed: int | None) -> list[np.ndarray]:
 
 
 def _solve_one(problem, options, x0):
-    """Worker task: one solve from x0; returns the picklable fields of the result."""
-    from threadpoolctl import threadpool_limits
+    """Worker task: one solve from x0 (``None``: the problem's own guess); the result's fields
+    without the problem (the parent has it)."""
+    from . import solve
 
-    from .solvers import solve
-
-    with threadpool_limits(limits=1, user_api="blas"):
-        r = solve(problem, options, x0=x0)
+    r = solve(problem, options, x0=x0)
     return {k: r[k] for k in r.keys() if k != "problem"}
 
 
+def _context():
+    """fork where the platform has it (no re-import, no ``__main__`` guard needed), else spawn."""
+    return multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+
+
 def _init_worker() -> None:
+    from threadpoolctl import threadpool_limits
+
     os.environ["OPENBLAS_NUM_THREADS"] = os.environ["OMP_NUM_THREADS"] = "1"
+    threadpool_limits(limits=1, user_api="blas")
 
 
-def solve_starts(
-    problem, options, starts: int, seed: int | None, workers: int | None = None, executor: Executor | None = None
-) -> tuple[list[dict], list[np.ndarray]]:
-    """Solve from ``starts`` starts; returns (results as dicts, starts), both in start order."""
-    n_random = max(0, starts - 1 - problem.nv) if starts > 1 else 0
-    first = [problem.initial_guess()] + random_starts(problem, starts - 1, seed)[:n_random]
+def solve_starts(problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
+    """Solve from ``options.starts`` starts; returns (results as dicts, starts), in start order.
+
+    ``x_first``: start 0 (default the problem's initial guess); ``executor``: any
+    :class:`concurrent.futures.Executor` (default a process pool of ``options.workers``).
+    """
+    starts, seed = options.starts, options.seed
+    one = options.replace(starts=1)
+    n_random = max(0, starts - 1 - problem.nv)
+    first = [problem.initial_guess() if x_first is None else x_first] + random_starts(problem, n_random, seed)
     own = executor is None
     if own:
-        workers = workers or min(starts, os.cpu_count() or 1)
-        executor = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker)
+        workers = options.workers or min(starts, os.cpu_count() or 1)
+        executor = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_init_worker)
     try:
-        futures = [executor.submit(_solve_one, problem, options, x0) for x0 in first]
+        futures = [executor.submit(_solve_one, problem, one, x_first)]
+        futures += [executor.submit(_solve_one, problem, one, x0) for x0 in first[1:]]
         r0 = futures[0].result()
         mirrored = mirrored_starts(problem, r0["x"])[: starts - 1 - n_random]
-        # fill up with more random starts where fewer joints moved than there are places
+        # fewer joints moved than there are places: more random starts
         extra = starts - len(first) - len(mirrored)
         more = random_starts(problem, n_random + extra, seed)[n_random:] if extra > 0 else []
-        later = [executor.submit(_solve_one, problem, options, x0) for x0 in mirrored + more]
+        later = [executor.submit(_solve_one, problem, one, x0) for x0 in mirrored + more]
         results = [f.result() for f in futures]
         later_results = [f.result() for f in later]
     finally:
@@ -113,8 +133,29 @@ def solve_starts(
     k = len(mirrored)
     # start order: the problem's guess, the mirrored starts, the random ones
     ordered = [results[0]] + later_results[:k] + results[1:] + later_results[k:]
-    x0s = [first[0]] + mirrored + first[1:] + more
-    return ordered, x0s
+    return ordered, [first[0]] + mirrored + first[1:] + more
+
+
+def solve_multistart(problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
+    """The best of :func:`solve_starts` as a :class:`~motionopt.solvers.result.SolveResult`
+    with ``minima`` (:func:`distinct_minima`, best first) and ``starts`` (the number solved).
+
+    The best is the converged run with the lowest J (the lowest J of all if none converged);
+    ``time`` is the wall time of the whole multi-start, the counts are summed over the starts.
+    """
+    import time
+
+    from .result import SolveResult
+
+    t0 = time.perf_counter()
+    results, _ = solve_starts(problem, options, x_first, executor)
+    order = sorted(range(len(results)), key=lambda i: (not results[i]["success"], results[i]["fun"], i))
+    best = dict(results[order[0]])
+    for key in ("nfev", "njev", "nhev"):
+        best[key] = sum(r[key] for r in results)
+    best.update(time=time.perf_counter() - t0, starts=len(results), minima=distinct_minima(results),
+                best_start=order[0], options=options)  # fmt: skip
+    return SolveResult(**best, problem=problem)
 
 
 def distinct_minima(results: list[dict]) -> list[dict]:
