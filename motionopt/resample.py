@@ -14,7 +14,7 @@ import numpy as np
 
 from .exceptions import MotionoptError
 
-__all__ = ["check_same_robot", "resample"]
+__all__ = ["check_same_robot", "resample", "warm_start"]
 
 
 def resample(source, x_source: np.ndarray, target, samples: int | None = None) -> np.ndarray:
@@ -57,3 +57,18 @@ def check_same_robot(source_robot, target_robot, where: str) -> None:
         raise MotionoptError(
             f"{where}: the result belongs to robot {source_robot.name!r}, the problem to {target_robot.name!r}"
         )
+
+
+def warm_start(result, problem, where: str = "--init") -> np.ndarray:
+    """x of ``problem`` from a saved or returned ``result`` (a :class:`~motionopt.solvers.result.SolveResult`).
+
+    The robot must be the same (:func:`check_same_robot`). With the same spline (control points,
+    degree, boundary) and tf the result's free control points are used as they are; otherwise
+    its motion is resampled onto the problem (:func:`resample`).
+    """
+    source = result.problem
+    check_same_robot(source.robot, problem.robot, where)
+    spline = (source.m, source.degree, source.boundary, source.tf)
+    if spline == (problem.m, problem.degree, problem.boundary, problem.tf):
+        return problem.x_from_control_points(source.control_points(result.x))
+    return resample(source, result.x, problem)

@@ -95,7 +95,17 @@ def result_to_dict(result, path: str | os.PathLike | None = None) -> dict:
         "degree": p.degree,
         "tf": p.tf,
         "history": result.history,
+        **_minima(result),
     }
+
+
+def _minima(result) -> dict:
+    """Multi-start: the distinct local minima (J, how many starts, ‖∇J‖, which starts), best first."""
+    minima = getattr(result, "minima", None)
+    if minima is None:
+        return {}
+    keep = ("fun", "count", "grad_norm", "starts")
+    return {"starts": result.starts, "minima": [{k: m[k] for k in keep} for m in minima]}
 
 
 def save_result(result, path: str | os.PathLike) -> tuple[Path, Path]:

@@ -17,7 +17,7 @@ from .io_utils import read_input_bytes
 from .problem import MotionProblem
 from .resultfile import SCHEMA, SCHEMA_VERSION, npz_samples, result_to_dict, save_result, trajectory_path
 from .solvers.result import SolveResult
-from .spec import ProblemSpec, SolverOptions
+from .spec import SOLVER_FIELDS, ProblemSpec, SolverOptions
 
 __all__ = [
     "SCHEMA",
@@ -97,7 +97,7 @@ def load_result(path: str | os.PathLike, robot=None) -> SolveResult:
         fields.update(message=doc["message"], method=doc["method"], time=doc["time"])
         fields.update(tol=doc["options"]["tol"], line_search=doc["options"]["line_search"])
         fields["interrupted"] = doc.get("interrupted", False)
-        known = {k: v for k, v in doc["options"].items() if k in ("tol", "line_search", "max_iter", "switch_ratio")}
+        known = {k: v for k, v in doc["options"].items() if k in SOLVER_FIELDS and k != "method"}
         fields["options"] = SolverOptions.from_dict(
             {"method": doc["method"], **known}, where=f"result file {path}: options"
         )

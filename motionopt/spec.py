@@ -61,6 +61,13 @@ MAX_RADIUS = 1e3  # [rad or m] its cap
 COARSE = 10  # trust-region: control points of the coarse stage, used from 2·COARSE control points on
 STARTS = 1  # multi-start: starts solved
 SEED = 0  # multi-start: seed of the random starts
+# trust-region Newton (motionopt.solvers.trust_region): accept a step where ρ = actual / predicted
+# decrease > TR_ACCEPT (scipy's 0.15); Δ ← ¼·min(Δ, ‖p‖) where ρ < TR_SHRINK; Δ ← 2Δ where ρ > TR_GROW on the boundary
+TR_ACCEPT, TR_SHRINK, TR_GROW = 0.15, 0.25, 0.75
+COARSE_RTOL = 1e-4  # the coarse stage stops at ‖∇J‖ ≤ COARSE_RTOL·|J| (it only makes a start)
+# multi-start: two solves reached the same minimum when J agrees to SAME_MINIMUM_J (relative) and x to
+# SAME_MINIMUM_X [rad or m] (∞-norm); a joint's excursion is mirrored when it exceeds MIRROR_EXCURSION [rad or m]
+SAME_MINIMUM_J, SAME_MINIMUM_X, MIRROR_EXCURSION = 1e-6, 1e-3, 1e-3
 LINE_SEARCH = "wolfe"
 SWITCH_RATIO = 1e-2  # hybrid: BFGS until ‖g‖ ≤ switch_ratio·‖g₀‖, then Newton
 DEFAULT_MAX_ITER = {"trust-region": 200, "newton": 200, "hybrid": 200, "bfgs": 1000, "steepest": 5000}

@@ -30,16 +30,13 @@ def optimize(args) -> int:
     problem, options = problem_from_args(args)
     x0 = None
     if args.init:
-        warm = load_result(args.init, robot=problem.robot)
-        P = warm.control_points()
-        if P.shape != (problem.m, problem.nv):
-            raise MotionoptError(
-                f"--init {args.init}: its control points are {P.shape[0]}×{P.shape[1]}, "
-                f"this problem needs {problem.m}×{problem.nv}"
-            )
-        x0 = problem.x_from_control_points(P)
+        from ..resample import warm_start
+
+        x0 = warm_start(load_result(args.init), problem, where=f"--init {args.init}")
     if not args.quiet:
         print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
+        if options.starts > 1:
+            print(f"solving from {options.starts} starts in parallel (seed {options.seed}); the best is kept")
     progress = Progress(args.quiet)
     progress.header()
     bar = SolveProgress(options.tol, quiet=args.quiet)  # on stderr, once a run has taken a few seconds

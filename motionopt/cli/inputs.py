@@ -58,6 +58,12 @@ def problem_from_args(args):
     if args.problem:
         table = read_problem_file(args.problem)
         where = f"problem file {args.problem}"
+    elif getattr(args, "init", None) and args.robot is None:
+        # --init RESULT alone: its problem again (command-line problem options still apply)
+        from ..results import load_result
+
+        table = load_result(args.init).problem.to_spec().to_dict()
+        where = f"--init {args.init}"
     else:
         missing = [f"--{n.replace('_', '-')}" for n in ("robot", "q0", "qf") if getattr(args, n) is None]
         if missing:
@@ -90,5 +96,7 @@ def problem_from_args(args):
         tol=args.tol,
         max_iter=getattr(args, "max_iter", None),
         line_search=args.line_search,
+        **{k: getattr(args, k, None) for k in ("stop", "rtol", "radius", "max_radius", "coarse", "starts", "seed")},
+        workers=getattr(args, "workers", None),
     )
     return MotionProblem.from_spec(spec), options

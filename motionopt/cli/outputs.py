@@ -82,6 +82,10 @@ def summary(result) -> str:
         f"  J = {result.fun:.10g}, |grad J| = {result.grad_norm:.3e}, {result.nit} iterations, "
         f"{result.nfev} J / {result.njev} gradient / {result.nhev} Hessian evaluations, {result.time:.2f} s"
     )
+    minima = getattr(result, "minima", None)
+    if minima is not None:
+        found = ", ".join(f"J = {m['fun']:.8g} ({m['count']}×)" for m in minima)
+        text += f"\n  {len(minima)} distinct local minima from {result.starts} starts: {found or 'none converged'}"
     excess, joint = result.problem.limit_violation(result.x)
     if excess > 0:
         text += (

@@ -52,8 +52,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("optimize", help="optimize one motion", description="Optimize one motion and write the result.")
     p.add_argument("problem", nargs="?", help="problem file (TOML); see robots/two_link_lift.toml")
-    p.add_argument("--method", choices=METHODS, help=f"default: the file's, else {spec.METHOD}")
-    p.add_argument("--tol", type=float, help=f"stop when |grad J| < tol (default: the file's, else {TOL:g})")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        help=f"default: the file's, else {spec.METHOD} (trust-region Newton); newton, bfgs, steepest, hybrid: "
+        "the paper's",
+    )
+    p.add_argument(
+        "--stop",
+        choices=spec.STOPPING_RULES,
+        help="relative: |grad J| <= rtol*|J|, independent of the robot's scale (default); "
+        "absolute: the paper's |grad J| < tol",
+    )
+    p.add_argument("--rtol", type=float, help=f"relative rule's tolerance [1/rad] (default {spec.RTOL:g})")
+    p.add_argument(
+        "--tol",
+        type=float,
+        help=f"absolute rule's tolerance; selects --stop absolute (default: the file's, else {TOL:g})",
+    )
     p.add_argument(
         "--max-iter",
         type=int,
@@ -64,7 +80,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--line-search", choices=LINE_SEARCHES, help=f"default: the file's, else {spec.LINE_SEARCH} (strong Wolfe)"
     )
-    p.add_argument("--init", metavar="RESULT", help="warm start from an earlier result file")
+    p.add_argument("--radius", type=float, help=f"trust-region: first radius [rad] (default {spec.RADIUS:g})")
+    p.add_argument("--max-radius", type=float, help=f"trust-region: radius cap [rad] (default {spec.MAX_RADIUS:g})")
+    p.add_argument(
+        "--coarse",
+        type=int,
+        help=f"trust-region: control points of a coarse stage solved first (to |grad J| <= {spec.COARSE_RTOL:g}*|J|), "
+        f"used from twice as many on (default {spec.COARSE}; 0: none)",
+    )
+    p.add_argument(
+        "--starts",
+        type=int,
+        help="solve from K starts in parallel: the file's guess, each joint's excursion mirrored, random within the "
+        f"limits; keep the best, list the distinct minima (J within {spec.SAME_MINIMUM_J:g} relative and x within "
+        f"{spec.SAME_MINIMUM_X:g} rad: the same) (default {spec.STARTS})",
+    )
+    p.add_argument("--seed", type=int, help=f"seed of the random starts (default {spec.SEED})")
+    p.add_argument("--workers", type=int, help="processes for --starts (default: one per start, at most the CPUs)")
+    p.add_argument(
+        "--init",
+        metavar="RESULT",
+        help="warm start from a result file; alone, rerun its problem; onto other control points or tf, resampled",
+    )
     p.add_argument("-o", "--output", metavar="RESULT.json", help="write the result (JSON + NPZ trajectory)")
     p.add_argument("--plot", metavar="PNG", help="write trajectories, torques and convergence")
     p.add_argument("--html", metavar="REPLAY.html", help="write a self-contained meshcat replay")

@@ -17,7 +17,7 @@ depend on the number of workers or the order they finish: the set of starts depe
 ``seed`` and on the solution of start 0, and ties are broken by start index.
 
 Distinct minima: two converged solves found the same local minimum when their J agree to
-:data:`SAME_J` (relative) and their x to :data:`SAME_X` [rad] (∞-norm).
+:data:`~motionopt.spec.SAME_MINIMUM_J` (relative) and their x to :data:`~motionopt.spec.SAME_MINIMUM_X` [rad] (∞-norm).
 """
 
 from __future__ import annotations
@@ -28,19 +28,15 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 
+from ..spec import MIRROR_EXCURSION, SAME_MINIMUM_J, SAME_MINIMUM_X
+
 __all__ = [
-    "SAME_J",
-    "SAME_X",
     "distinct_minima",
     "mirrored_starts",
     "random_starts",
     "solve_multistart",
     "solve_starts",
 ]
-
-SAME_J = 1e-6
-SAME_X = 1e-3
-EXCURSION = 1e-3  # [rad or m]: smaller excursions are not mirrored
 
 
 def _line(problem) -> np.ndarray:
@@ -51,14 +47,14 @@ def _line(problem) -> np.ndarray:
 
 
 def mirrored_starts(problem, x_star: np.ndarray) -> list[np.ndarray]:
-    """One start per joint with an excursion ≥ :data:`EXCURSION`, largest excursion first."""
+    """One start per joint with an excursion ≥ :data:`~motionopt.spec.MIRROR_EXCURSION`, largest excursion first."""
     P = problem.control_points(x_star)
     L = _line(problem)
     E = P - L
     size = np.max(np.abs(E[problem.free]), axis=0)
     out = []
     for j in np.argsort(-size, kind="stable"):
-        if size[j] < EXCURSION:
+        if size[j] < MIRROR_EXCURSION:
             break
         Q = P.copy()
         Q[:, j] = L[:, j] - E[:, j]
@@ -168,8 +164,8 @@ def distinct_minima(results: list[dict]) -> list[dict]:
             continue
         for m in minima:
             if (
-                abs(r["fun"] - m["fun"]) <= SAME_J * max(abs(m["fun"]), 1e-300)
-                and np.max(np.abs(np.asarray(r["x"]) - m["x"])) <= SAME_X
+                abs(r["fun"] - m["fun"]) <= SAME_MINIMUM_J * max(abs(m["fun"]), 1e-300)
+                and np.max(np.abs(np.asarray(r["x"]) - m["x"])) <= SAME_MINIMUM_X
             ):
                 m["count"] += 1
                 m["starts"].append(i)

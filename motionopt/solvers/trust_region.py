@@ -27,19 +27,14 @@ from collections.abc import Callable
 import numpy as np
 
 from ..resample import resample
-from ..spec import SolverOptions
+from ..spec import COARSE_RTOL, TR_ACCEPT, TR_GROW, TR_SHRINK, SolverOptions
 from ..stopping import ROUNDING, StoppingRule
 from .driver import _Run
 from .objective import Objective
 from .result import CONVERGED, INTERRUPTED, LINE_SEARCH_FAILED, MAX_ITER, NOT_FINITE, SolveResult, status_message
 from .trust_step import solve_trust_region_subproblem, to_banded
 
-__all__ = ["ACCEPT", "COARSE_RTOL", "GROW", "SHRINK", "run_trust_region", "trust_region_loop"]
-
-ACCEPT = 0.15  # η: accept the step when ρ > η (as scipy's trust-region methods)
-SHRINK = 0.25  # ρ < SHRINK: Δ ← ¼·min(Δ, ‖p‖)
-GROW = 0.75  # ρ > GROW with ‖p‖ = Δ: Δ ← min(2Δ, max_radius)
-COARSE_RTOL = 1e-4  # the coarse stage stops at ‖g‖ ≤ 1e-4·|J| (it only makes a start)
+__all__ = ["run_trust_region", "trust_region_loop"]
 
 
 def trust_region_loop(
@@ -100,11 +95,11 @@ def trust_region_loop(
                 f_try = cost(x_try)
             pnorm = float(np.linalg.norm(step.p))
             rho = (f - f_try) / step.predicted if step.predicted > 0.0 and np.isfinite(f_try) else -np.inf
-            if rho < SHRINK:
-                radius = SHRINK * min(radius, pnorm)
-            elif rho > GROW and step.boundary:
+            if rho < TR_SHRINK:
+                radius = 0.25 * min(radius, pnorm)
+            elif rho > TR_GROW and step.boundary:
                 radius = min(2.0 * radius, max_radius)
-            if rho > ACCEPT:
+            if rho > TR_ACCEPT:
                 break
             if radius <= 1e-14 * (1.0 + float(np.linalg.norm(x))):
                 return LINE_SEARCH_FAILED, (
