@@ -111,16 +111,18 @@ def main() -> None:
     with threadpool_limits(limits=1, user_api="blas"):
         for cname, problem in cases.items():
             target = TARGET.get(cname)
-            for sname, run in SOLVERS.items():
-                if cname != "panda" and "no coarse" in sname:
-                    continue  # the coarse stage applies only from 20 control points on
-                runs = [run(problem, target) for _ in range(args.repeat)]
-                nit, nh, nf, fun, gn = runs[0][:5]
-                t = statistics.median(r[5] for r in runs)
-                hits = [r[6] for r in runs if r[6] is not None]
+            names = [n for n in SOLVERS if cname == "panda" or "no coarse" not in n]  # coarse: from 20 points on
+            runs: dict[str, list] = {n: [] for n in names}
+            for _ in range(args.repeat):  # interleaved, so a change of machine load hits every solver alike
+                for sname in names:
+                    runs[sname].append(SOLVERS[sname](problem, target))
+            for sname in names:
+                nit, nh, nf, fun, gn = runs[sname][0][:5]
+                t = statistics.median(r[5] for r in runs[sname])
+                hits = [r[6] for r in runs[sname] if r[6] is not None]
                 hit = f"{statistics.median(hits):.3f}" if hits else "—"
                 print(f"| {cname} | {sname} | {nit} | {nh} | {nf} | {t:.3f} | {fun:.6f} | {gn:.2e} | {hit} |")
-                sys.stdout.flush()
+            sys.stdout.flush()
 
 
 if __name__ == "__main__":

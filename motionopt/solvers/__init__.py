@@ -100,7 +100,7 @@ def solve(
     if options.starts > 1:
         from .multistart import solve_multistart
 
-        return solve_multistart(problem, options, x)
+        return solve_multistart(solve, problem, options, x0)
     objective = Objective(problem)
     with threadpool_limits(limits=1, user_api="blas"):
         if options.method == "trust-region":

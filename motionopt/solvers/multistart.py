@@ -77,11 +77,9 @@ def random_starts(problem, count: int, seed: int | None) -> list[np.ndarray]:
     return out
 
 
-def _solve_one(problem, options, x0):
-    """Worker task: one solve from x0 (``None``: the problem's own guess); the result's fields
-    without the problem (the parent has it)."""
-    from . import solve
-
+def _solve_one(solve, problem, options, x0):
+    """Worker task: ``solve`` (:func:`motionopt.solve`, pickled by name) from x0 (``None``: the
+    problem's own guess); the result's fields without the problem (the parent has it)."""
     r = solve(problem, options, x0=x0)
     return {k: r[k] for k in r.keys() if k != "problem"}
 
@@ -98,8 +96,9 @@ def _init_worker() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
-def solve_starts(problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
-    """Solve from ``options.starts`` starts; returns (results as dicts, starts), in start order.
+def solve_starts(solve, problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
+    """Solve from ``options.starts`` starts with ``solve`` (:func:`motionopt.solve`); returns
+    (results as dicts, starts), in start order.
 
     ``x_first``: start 0 (default the problem's initial guess); ``executor``: any
     :class:`concurrent.futures.Executor` (default a process pool of ``options.workers``).
@@ -113,14 +112,14 @@ def solve_starts(problem, options, x_first: np.ndarray | None = None, executor: 
         workers = options.workers or min(starts, os.cpu_count() or 1)
         executor = ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_init_worker)
     try:
-        futures = [executor.submit(_solve_one, problem, one, x_first)]
-        futures += [executor.submit(_solve_one, problem, one, x0) for x0 in first[1:]]
+        futures = [executor.submit(_solve_one, solve, problem, one, x_first)]
+        futures += [executor.submit(_solve_one, solve, problem, one, x0) for x0 in first[1:]]
         r0 = futures[0].result()
         mirrored = mirrored_starts(problem, r0["x"])[: starts - 1 - n_random]
         # fewer joints moved than there are places: more random starts
         extra = starts - len(first) - len(mirrored)
         more = random_starts(problem, n_random + extra, seed)[n_random:] if extra > 0 else []
-        later = [executor.submit(_solve_one, problem, one, x0) for x0 in mirrored + more]
+        later = [executor.submit(_solve_one, solve, problem, one, x0) for x0 in mirrored + more]
         results = [f.result() for f in futures]
         later_results = [f.result() for f in later]
     finally:
@@ -132,7 +131,7 @@ def solve_starts(problem, options, x_first: np.ndarray | None = None, executor: 
     return ordered, [first[0]] + mirrored + first[1:] + more
 
 
-def solve_multistart(problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
+def solve_multistart(solve, problem, options, x_first: np.ndarray | None = None, executor: Executor | None = None):
     """The best of :func:`solve_starts` as a :class:`~motionopt.solvers.result.SolveResult`
     with ``minima`` (:func:`distinct_minima`, best first) and ``starts`` (the number solved).
 
@@ -144,7 +143,7 @@ def solve_multistart(problem, options, x_first: np.ndarray | None = None, execut
     from .result import SolveResult
 
     t0 = time.perf_counter()
-    results, _ = solve_starts(problem, options, x_first, executor)
+    results, _ = solve_starts(solve, problem, options, x_first, executor)
     order = sorted(range(len(results)), key=lambda i: (not results[i]["success"], results[i]["fun"], i))
     best = dict(results[order[0]])
     for key in ("nfev", "njev", "nhev"):
