@@ -291,7 +291,7 @@ class SolverOptions:
         tol: the absolute rule's tolerance [units of ∇J] (the paper's 1e-2).
         rtol: the relative rule's tolerance [1/rad].
         max_iter: iteration cap; ``None`` takes the method's default (:data:`DEFAULT_MAX_ITER`:
-            200 for newton and hybrid, 1000 for bfgs, 5000 for steepest).
+            200 for trust-region, newton and hybrid, 1000 for bfgs, 5000 for steepest).
         line_search: ``"wolfe"`` (strong Wolfe) or ``"exact"`` (the paper's argmin α).
         switch_ratio: the hybrid's switch from BFGS to Newton, in (0, 1).
         radius, max_radius: trust-region: the first radius and its cap [rad or m].
@@ -301,10 +301,8 @@ class SolverOptions:
             seed: of the random starts; workers: processes (``None``: one per start, at most
             the number of CPUs).
 
-    Giving ``tol`` to :meth:`replace` or in a ``[solver]`` table without ``stop`` selects the
-    absolute rule, giving ``rtol`` the relative one, so ``solve(problem, tol=1e-6)`` means
-    what it meant before the relative rule existed.
-
+    ``tol`` given (to :meth:`replace`, in a ``[solver]`` table) without ``stop`` selects the absolute
+    rule, ``rtol`` the relative one: ``solve(problem, tol=1e-6)`` means what it always meant.
     Values are checked on construction (:class:`MotionoptError` naming the option).
     """
 
@@ -369,11 +367,8 @@ class SolverOptions:
 
 def _implied_stop(changes: dict[str, Any]) -> dict[str, Any]:
     """``tol`` without ``stop`` selects the absolute rule, ``rtol`` the relative one."""
-    if "stop" not in changes:
-        if "tol" in changes:
-            changes["stop"] = "absolute"
-        elif "rtol" in changes:
-            changes["stop"] = "relative"
+    if "stop" not in changes and ("tol" in changes or "rtol" in changes):
+        changes["stop"] = "absolute" if "tol" in changes else "relative"
     return changes
 
 
@@ -388,9 +383,7 @@ def _check_solver_values(o: Any, where: str) -> None:
             raise MotionoptError(f"{where}: field {name!r} must be a positive number, got {v!r}")
     for name, low in (("coarse", 0), ("starts", 1), ("workers", 1)):
         v = getattr(o, name)
-        if v is None and name == "workers":
-            continue
-        if isinstance(v, bool) or not isinstance(v, Integral) or v < low:
+        if (v is not None or name != "workers") and (isinstance(v, bool) or not isinstance(v, Integral) or v < low):
             what = "a non-negative" if low == 0 else "a positive"
             raise MotionoptError(f"{where}: field {name!r} must be {what} integer, got {v!r}")
     if isinstance(o.seed, bool) or not isinstance(o.seed, Integral):

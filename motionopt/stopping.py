@@ -22,9 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ROUNDING", "RULES", "StoppingRule"]
+__all__ = ["ROUNDING", "StoppingRule"]
 
-RULES = ("relative", "absolute")
 # a predicted decrease below ROUNDING·|J| is within the rounding of J itself (the quadrature
 # sum of a few hundred terms): a Newton step that small cannot be verified
 ROUNDING = 1e-14
@@ -33,8 +32,9 @@ J_FLOOR = 1e-6  # relative rule: J_ref = max(|J|, J_FLOOR·|J₀|)
 
 @dataclass(frozen=True)
 class StoppingRule:
-    """``kind`` (one of :data:`RULES`) with its tolerance: ``tol`` for ``absolute`` [units of
-    ∇J], ``rtol`` for ``relative`` [1/rad: gradient per radian over J]; ``f0`` is J at the start."""
+    """``kind`` (``"relative"`` or ``"absolute"``, :data:`motionopt.spec.STOPPING_RULES`) with its
+    tolerance: ``tol`` for ``absolute`` [units of ∇J], ``rtol`` for ``relative`` [1/rad: gradient per
+    radian over J]; ``f0`` is J at the start."""
 
     kind: str
     tol: float

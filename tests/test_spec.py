@@ -122,7 +122,7 @@ def test_compare_runs_every_method_with_the_same_options():
 
 def test_problem_from_spec_and_back():
     spec, options = read_spec(LIFT)
-    assert options == SolverOptions(method="newton", tol=1e-2)
+    assert options == SolverOptions(method="trust-region")  # the file's [solver] table
     p = MotionProblem.from_spec(dataclasses.replace(spec, tf=2.0, weights=(1.0, 3.0), boundary="position"))
     assert p.tf == 2.0 and p.boundary == "position" and p.weights.tolist() == [1.0, 3.0]
     back = p.to_spec()
@@ -152,6 +152,7 @@ def _scanned_defaults() -> set:
     values |= {s.SWITCH_RATIO, s.NPZ_RATE, s.SAMPLES, s.LIMIT_CHECK_SAMPLES, s.CHECK_SAMPLES, s.WOLFE_C1, s.WOLFE_C2}
     values |= {s.WOLFE_C2_STEEPEST, *s.DEFAULT_MAX_ITER.values(), *s.STUDY_MAX_ITER.values()}
     values |= {s.BATCH_WARM_START, s.LIMIT_MARGIN, s.DATASET_SAMPLES, s.EXPORT_RATE, s.SWEEP_OUT_DIR}
+    values |= {s.RTOL, s.MAX_RADIUS, s.COARSE_RTOL, s.TR_ACCEPT, s.TR_GROW, s.SAME_MINIMUM_J}
     return values
 
 
@@ -160,7 +161,8 @@ def literal_defaults(root: Path) -> list[str]:
     function parameters, dataclass fields, argparse ``default=``, and literal lists of the
     method / line-search / boundary / Hessian names."""
     values = _scanned_defaults()
-    choices = [set(c) for c in (spec_module.METHODS, spec_module.LINE_SEARCHES, spec_module.BOUNDARIES)]
+    choices = [set(c) for c in (spec_module.METHODS, spec_module.PAPER_METHODS, spec_module.LINE_SEARCHES)]
+    choices += [set(spec_module.BOUNDARIES), set(spec_module.STOPPING_RULES)]
     choices.append(set(spec_module.HESSIANS))
     found = []
     for path in sorted(root.rglob("*.py")):
@@ -190,6 +192,6 @@ def test_every_default_is_defined_once_in_spec():
 def test_the_defaults_scan_finds_a_copy(tmp_path):
     (tmp_path / "m.py").write_text(
         "import argparse\ndef solve(tol=1e-2):\n    pass\np = argparse.ArgumentParser()\n"
-        'p.add_argument("--method", default="newton", choices=["newton", "bfgs", "steepest", "hybrid"])\n'
+        'p.add_argument("--method", default="trust-region", choices=["newton", "bfgs", "steepest", "hybrid"])\n'
     )
     assert len(literal_defaults(tmp_path)) == 3

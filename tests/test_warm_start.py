@@ -115,3 +115,23 @@ def test_starts_on_the_command_line_lists_the_minima(tmp_path):
     assert doc["starts"] == 4 and [m["fun"] for m in doc["minima"]] == sorted(m["fun"] for m in doc["minima"])
     assert doc["fun"] == pytest.approx(doc["minima"][0]["fun"], rel=1e-12)
     assert load_result(out).options.starts == 4
+
+
+def test_every_cap_and_tolerance_is_in_help():
+    from motionopt import spec
+
+    proc = run_motionopt("optimize", "--help")
+    text = " ".join(proc.stdout.split())
+    for flag, value in [
+        ("--rtol", spec.RTOL),
+        ("--tol", spec.TOL),
+        ("--radius", spec.RADIUS),
+        ("--max-radius", spec.MAX_RADIUS),
+        ("--coarse", spec.COARSE),
+        ("--coarse", spec.COARSE_RTOL),
+        ("--starts", spec.SAME_MINIMUM_J),
+        ("--seed", spec.SEED),
+    ]:
+        assert flag in text and f"{value:g}" in text, (flag, value)
+    for method, cap in spec.DEFAULT_MAX_ITER.items():
+        assert f"{method} {cap}" in text
