@@ -200,7 +200,7 @@ def _lift_file(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
 
 
 def test_a_misspelt_solver_method_is_reported_before_anything_is_printed(tmp_path):
-    text = (ROOT / LIFT).read_text(encoding="utf-8").replace('method = "newton"', 'method = "newtn"')
+    text = (ROOT / LIFT).read_text(encoding="utf-8").replace('method = "trust-region"', 'method = "newtn"')
     p = _lift_file(tmp_path, text)
     proc = run("optimize", p, expect=2)
     assert proc.stdout == ""  # no problem header, no iteration-log header
@@ -245,7 +245,11 @@ def test_compare_labels_a_prismatic_excursion_in_metres(tmp_path):
 
 
 def test_compare_honours_the_files_solver_tolerance(tmp_path):
-    text = (ROOT / LIFT).read_text(encoding="utf-8").replace("tol = 1e-2", "tol = 1e-6")
+    text = (
+        (ROOT / LIFT)
+        .read_text(encoding="utf-8")
+        .replace('method = "trust-region"', 'method = "trust-region"\ntol = 1e-6')
+    )
     p = _lift_file(tmp_path, text)
     run("compare", p, "--methods", "newton", "--quiet", "--out-dir", tmp_path / "out")
     r = load_result(tmp_path / "out" / "newton.json")
