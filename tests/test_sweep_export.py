@@ -39,9 +39,10 @@ def test_sweep_is_continuation_from_the_neighbour():
 
 def test_also_linear_keeps_the_lower_minimum():
     values = [1.75, 2.0]
-    cont = sweep(_table(), "tf", values)
-    both = sweep(_table(), "tf", values, also_linear=True)
-    cold = motionopt.solve(lift(tf=2.0))
+    paper = {"method": "newton", "tol": 1e-2}  # the trust region reaches the lower minimum either way
+    cont = sweep(_table(), "tf", values, solver_options=paper)
+    both = sweep(_table(), "tf", values, also_linear=True, solver_options=paper)
+    cold = motionopt.solve(lift(tf=2.0), **paper)
     assert both[1].result.fun == min(cont[1].result.fun, cold.fun)
     assert both[1].result.fun < cont[1].result.fun - 1.0  # on this problem continuation stays on a worse branch
 
