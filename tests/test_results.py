@@ -411,14 +411,14 @@ def test_init_with_a_result_of_another_robot(tmp_path, env):
     r = tmp_path / "r.json"
     r.write_text(json.dumps(RESULT_DOC))
     proc, _ = run_cli(["optimize", str(TALOS), "--init", str(r), "-o", "OUT.json"], tmp_path)
-    assert "is a motion of robot 'two_link_planar', not of 'talos_arm'" in error_line(proc)
+    assert "the result is for 2 joints ('two_link_planar'), the problem has 7 ('talos_arm')" in error_line(proc)
     with pytest.raises(MotionoptError, match="is a motion of robot 'two_link_planar', not of 'talos_arm'"):
         load_result(r, robot=load_robot("talos_arm"))
 
 
-def test_init_with_a_result_of_another_size(tmp_path, env):
+def test_init_with_a_result_of_another_size_is_resampled(tmp_path, env):
     r = tmp_path / "r.json"
     r.write_text(json.dumps(RESULT_DOC))
     proc, _ = run_cli(["optimize", str(LIFT), "--init", str(r), "--control-points", "10", "-o", "OUT.json"], tmp_path)
-    assert "its control points are 9×2, this problem needs 10×2" in error_line(proc)
-    assert not (tmp_path / "OUT.json").exists()
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "OUT.json").exists()
