@@ -56,17 +56,14 @@ HESSIAN = "exact"
 METHOD = "trust-region"  # trust-region Newton (docs/BENCHMARKS.md: fewer iterations, lower minima)
 TOL = 1e-2  # the paper's absolute stopping rule ‖∇J‖ < 1e-2 [units of ∇J]
 RTOL = 1e-6  # the relative rule ‖∇J‖ ≤ rtol·|J| [1/rad] (motionopt.stopping)
-RADIUS = 1.0  # [rad or m] the first trust-region radius (scipy's trust-exact starts there too)
-MAX_RADIUS = 1e3  # [rad or m] its cap
+RADIUS, MAX_RADIUS = 1.0, 1e3  # [rad or m] the first trust-region radius (as scipy's trust-exact) and its cap
 COARSE = 10  # trust-region: control points of the coarse stage, used from 2·COARSE control points on
-STARTS = 1  # multi-start: starts solved
-SEED = 0  # multi-start: seed of the random starts
-# trust-region Newton (motionopt.solvers.trust_region): accept a step where ρ = actual / predicted
-# decrease > TR_ACCEPT (scipy's 0.15); Δ ← ¼·min(Δ, ‖p‖) where ρ < TR_SHRINK; Δ ← 2Δ where ρ > TR_GROW on the boundary
-TR_ACCEPT, TR_SHRINK, TR_GROW = 0.15, 0.25, 0.75
-COARSE_RTOL = 1e-4  # the coarse stage stops at ‖∇J‖ ≤ COARSE_RTOL·|J| (it only makes a start)
-# multi-start: two solves reached the same minimum when J agrees to SAME_MINIMUM_J (relative) and x to
-# SAME_MINIMUM_X [rad or m] (∞-norm); a joint's excursion is mirrored when it exceeds MIRROR_EXCURSION [rad or m]
+STARTS, SEED = 1, 0  # multi-start: starts solved, seed of the random starts
+# trust region (motionopt.solvers.trust_region): accept a step where ρ = actual / predicted decrease > TR_ACCEPT
+# (scipy's 0.15); Δ ← ¼·min(Δ, ‖p‖) where ρ < TR_SHRINK; Δ ← 2Δ where ρ > TR_GROW on the boundary. The coarse stage
+# stops at ‖∇J‖ ≤ COARSE_RTOL·|J|. Multi-start: two solves found the same minimum when J agrees to SAME_MINIMUM_J
+# (relative) and x to SAME_MINIMUM_X [rad or m]; an excursion is mirrored where it exceeds MIRROR_EXCURSION [rad or m]
+TR_ACCEPT, TR_SHRINK, TR_GROW, COARSE_RTOL = 0.15, 0.25, 0.75, 1e-4
 SAME_MINIMUM_J, SAME_MINIMUM_X, MIRROR_EXCURSION = 1e-6, 1e-3, 1e-3
 LINE_SEARCH = "wolfe"
 SWITCH_RATIO = 1e-2  # hybrid: BFGS until ‖g‖ ≤ switch_ratio·‖g₀‖, then Newton
@@ -294,12 +291,10 @@ class SolverOptions:
             200 for trust-region, newton and hybrid, 1000 for bfgs, 5000 for steepest).
         line_search: ``"wolfe"`` (strong Wolfe) or ``"exact"`` (the paper's argmin α).
         switch_ratio: the hybrid's switch from BFGS to Newton, in (0, 1).
-        radius, max_radius: trust-region: the first radius and its cap [rad or m].
-        coarse: trust-region: control points of a coarse stage solved first (used when the
-            problem has at least twice as many; 0 turns it off).
-        starts: solves from this many starts (multi-start, :mod:`motionopt.solvers.multistart`);
-            seed: of the random starts; workers: processes (``None``: one per start, at most
-            the number of CPUs).
+        radius, max_radius, coarse: trust-region: the first radius and its cap [rad or m], control
+            points of a coarse stage solved first (from twice as many on; 0: none).
+        starts, seed, workers: multi-start (:mod:`motionopt.solvers.multistart`): starts solved,
+            seed of the random ones, processes (``None``: one per start, at most the CPUs).
 
     ``tol`` given (to :meth:`replace`, in a ``[solver]`` table) without ``stop`` selects the absolute
     rule, ``rtol`` the relative one: ``solve(problem, tol=1e-6)`` means what it always meant.
