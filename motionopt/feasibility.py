@@ -1,0 +1,184 @@
+"""Before and after a limited solve: the shortest duration the velocity and acceleration
+limits allow (stated before solving), and the dense check of every limit on a motion.
+
+The dense check samples the spline at ``per_span`` (≥ 20) evenly spaced times in every knot
+span (plus the ends), with q, q̇, q̈ from the B-spline basis and τ from the RNEA, and reports,
+per kind, the largest use of each joint's limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from .constraints import derivative_matrix
+from .dynamics import rnea
+from .limits import KINDS, UNITS, Limits
+
+__all__ = ["DENSE_PER_SPAN", "LimitUse", "dense_times", "limit_use", "shortest_durations"]
+
+DENSE_PER_SPAN = 20
+
+
+def dense_times(problem, per_span: int = DENSE_PER_SPAN) -> np.ndarray:
+    """``per_span`` evenly spaced times in every knot span, both ends included ``(T,)`` [s]."""
+    d = problem.degree
+    interior = problem.basis.knots[d : problem.m + 1]
+    t = [np.linspace(a, b, per_span, endpoint=False) for a, b in zip(interior[:-1], interior[1:])]
+    return np.concatenate([*t, [problem.tf]])
+
+
+@dataclass
+class LimitUse:
+    """Largest use of one kind of limit on a dense grid.
+
+    Attributes:
+        kind: "position" | "velocity" | "acceleration" | "torque".
+        ratio: ``(nv,)`` per joint, max over t of |value| / limit (position: distance from the
+            range's midpoint over its half-width), so 1 = at the limit; NaN where unlimited.
+        time: ``(nv,)`` [s] where each maximum occurs.
+        joint, worst, at: the joint (name) of the largest ratio, that ratio, its time [s].
+    """
+
+    kind: str
+    ratio: np.ndarray
+    time: np.ndarray
+    joint: str | None
+    worst: float
+    at: float
+
+    def to_dict(self, names) -> dict:
+        return {
+            "joint": self.joint,
+            "percent": None if self.joint is None else 100.0 * self.worst,
+            "time": None if self.joint is None else self.at,
+            "per_joint_percent": {n: (None if np.isnan(r) else 100.0 * float(r)) for n, r in zip(names, self.ratio)},
+        }
+
+
+def _ratios(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(T, nv) use of [lo, hi]: |value − mid| / half-width for a range; NaN where unlimited."""
+    ok = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(ok, 0.5 * (lo + hi), 0.0)
+    half = np.where(ok, 0.5 * (hi - lo), 1.0)
+    r = np.abs(values - mid) / half
+    return np.where(ok, r, np.nan)
+
+
+def limit_use(problem, x: np.ndarray, limits: Limits, per_span: int = DENSE_PER_SPAN, tau_fn=None) -> dict:
+    """Per kind, a :class:`LimitUse` of the motion ``x`` on :func:`dense_times` (and the arrays).
+
+    Args:
+        tau_fn: ``(q, v, a) -> tau`` (default :func:`motionopt.rnea`; tests pass Pinocchio's).
+    Returns:
+        ``{"t": (T,), "ratios": {kind: (T, nv)}, kind: LimitUse, ...}``.
+    """
+    t = dense_times(problem, per_span)
+    P = problem.control_points(x)
+    B, dB, ddB = problem.basis.evaluate(t)
+    q, v, a = B @ P, dB @ P, ddB @ P
+    tau = (tau_fn or (lambda q, v, a: rnea(problem.robot, q, v, a)))(q, v, a)
+    values = {"position": q, "velocity": v, "acceleration": a, "torque": tau}
+    out: dict = {"t": t, "ratios": {}}
+    for kind in KINDS:
+        lo, hi = limits.bounds(kind)
+        r = _ratios(values[kind], lo, hi)
+        out["ratios"][kind] = r
+        filled = np.where(np.isnan(r), -np.inf, r)
+        k = np.argmax(filled, axis=0)
+        per = filled[k, np.arange(problem.nv)]
+        per = np.where(np.isfinite(per), per, np.nan)
+        if np.all(np.isnan(per)):
+            out[kind] = LimitUse(kind, per, np.full(problem.nv, np.nan), None, float("nan"), float("nan"))
+            continue
+        j = int(np.nanargmax(per))
+        out[kind] = LimitUse(kind, per, t[k], limits.joint_names[j], float(per[j]), float(t[k[j]]))
+    return out
+
+
+def _min_tf_velocity(problem, j: int, travel: float, vmax: float) -> float:
+    """Shortest tf for which the convex-hull velocity rows of joint j admit ``travel``.
+
+    Σ_i Q_i (t_{i+d+1} − t_{i+1})/d = P_last − P_first for the derivative control points Q_i;
+    rows set by fixed points alone are zero at rest. Their weights scale with tf.
+    """
+    d = problem.degree
+    t = problem.basis.knots
+    D1 = derivative_matrix(t, d)
+    free_rows = np.any(D1[:, problem.free] != 0, axis=1)
+    w = np.array([(t[i + d + 1] - t[i + 1]) / d for i in range(problem.m - 1)])
+    return problem.tf * travel / (vmax * w[free_rows].sum())
+
+
+def _feasible_lp(problem, j: int, limits: Limits, factor: float) -> bool:
+    """Whether joint j's convex-hull rows (position, velocity, acceleration) are feasible
+    with the duration multiplied by ``factor`` (an LP; the rows scale as 1/tf and 1/tf²)."""
+    d, t = problem.degree, problem.basis.knots
+    D1 = derivative_matrix(t, d) / factor
+    D2 = derivative_matrix(t[1:-1], d - 1) @ D1 / factor if d >= 2 else np.zeros((0, problem.m))
+    P_fixed = problem.control_points(np.zeros(problem.size))[:, j]
+    free = problem.free
+    A, b = [], []
+    for C, lim in ((D1, limits.velocity[j]), (D2, limits.acceleration[j])):
+        if np.isfinite(lim) and C.shape[0]:
+            off = C @ P_fixed
+            A += [C[:, free], -C[:, free]]
+            b += [lim - off, lim + off]
+    if not A:
+        return True
+    lo, hi = limits.lower[j], limits.upper[j]
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)] * free.size
+    res = scipy.optimize.linprog(
+        np.zeros(free.size), A_ub=np.vstack(A), b_ub=np.concatenate(b), bounds=bounds, method="highs"
+    )
+    return res.status == 0
+
+
+def shortest_durations(problem, limits: Limits) -> list[tuple[int, float, str]]:
+    """Joints whose travel cannot be done in ``problem.tf`` within the velocity/acceleration
+    limits by any spline of this size: ``[(joint, shortest tf [s], one-line reason)]``.
+
+    Velocity alone: exact, closed form (see :func:`_min_tf_velocity`). With an acceleration
+    limit: a feasibility LP per joint, bisected on tf (feasibility is monotone in tf).
+    The continuous-time bound (any motion, not only splines) is quoted beside it.
+    """
+    out = []
+    for j in range(problem.nv):
+        travel = abs(float(problem.qf[j] - problem.q0[j]))
+        v, a = limits.velocity[j], limits.acceleration[j]
+        if travel == 0.0 or not (np.isfinite(v) or np.isfinite(a)):
+            continue
+        if np.isfinite(a):
+            if _feasible_lp(problem, j, limits, 1.0):
+                continue
+            lo_f, hi_f = 1.0, 2.0
+            while not _feasible_lp(problem, j, limits, hi_f) and hi_f < 1e6:
+                lo_f, hi_f = hi_f, 2 * hi_f
+            for _ in range(30):
+                mid = 0.5 * (lo_f + hi_f)
+                lo_f, hi_f = (lo_f, mid) if _feasible_lp(problem, j, limits, mid) else (mid, hi_f)
+            tf_min = hi_f * problem.tf
+        else:
+            tf_min = _min_tf_velocity(problem, j, travel, v)
+            if tf_min <= problem.tf * (1 + 1e-12):
+                continue
+        rest = problem.boundary == "rest"
+        if np.isfinite(a) and rest:
+            cont = 2 * np.sqrt(travel / a) if (not np.isfinite(v) or travel <= v * v / a) else travel / v + v / a
+        else:
+            cont = travel / v if np.isfinite(v) else 0.0
+        which = " and ".join(
+            f"{k} limit {val:.4g} {UNITS[k]}" for k, val in (("velocity", v), ("acceleration", a)) if np.isfinite(val)
+        )
+        out.append(
+            (
+                j,
+                tf_min,
+                f"joint {limits.joint_names[j]!r} must travel {travel:.4g} rad in tf = {problem.tf:g} s, but with its "
+                f"{which} no {problem.m}-control-point spline is shorter than tf = {tf_min:.4g} s "
+                f"(no motion at all is shorter than {cont:.4g} s)",
+            )
+        )
+    return out

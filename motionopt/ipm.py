@@ -1,0 +1,320 @@
+"""A primal–dual interior-point method for the limited motion problem
+
+    min_x J(x)   s.t.   g(x) ≤ 0  (limits, normalized by their size),   E x = e  (via points)
+
+that keeps the paper's strengths: the exact Hessian of the Lagrangian (eq. 14 with
+λ = s·w W τ + the torque multipliers, one λ-contraction) and a banded Newton system.
+
+With slacks g + s = 0, s > 0, duals z ≥ 0 and the barrier parameter μ, each iteration solves
+
+    (H_L + Gᵀ Σ G) Δx + Eᵀ y = −(s_f ∇J + Gᵀ (Σ r_p + μ / s)),   E Δx = e − E x,   Σ = Z S⁻¹
+
+(Nocedal & Wright, §19.2; r_p = g + s). Each constraint row touches at most d + 1
+consecutive control points, so H_L + GᵀΣG keeps the bandwidth (d + 1)·nv of ∇²J and is
+factorized by banded Cholesky; where it is not positive definite, its negative eigenvalues are
+flipped as in the unconstrained modified Newton. The few via rows enter by a Schur
+complement. Steps keep s, z > 0 (fraction to the boundary 0.99) and are accepted by
+backtracking on the ℓ1 merit φ = s_f J − μ Σ log s + ν ‖g + s‖₁; μ falls superlinearly
+(μ ← min(0.2 μ, μ^1.5)) once the barrier problem is solved to 10 μ (Fiacco–McCormick, as IPOPT).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+
+from .constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
+
+__all__ = ["IPMResult", "interior_point"]
+
+FRACTION = 0.99  # fraction to the boundary (at least; 1 − μ once μ < 0.01)
+MU0 = 1.0  # initial barrier parameter (rows are normalized, J scaled to ‖∇J‖∞ ≤ 100)
+MU_MIN = 1e-11
+KAPPA = 0.2  # monotone decrease μ ← min(KAPPA μ, μ^1.5) once the barrier problem is solved
+SIGMA = 0.05  # after a full, unmodified step: μ ← min(μ, SIGMA · sᵀz / rows)
+GAP_TOL = 1e-7  # stop when Σ s z ≤ GAP_TOL · max(1, J): J within that of the constrained minimum
+GN_MU, GN_RATIO = 1e-3, 1e-2  # "newton" uses the Gauss–Newton H_L until μ ≤ GN_MU or KKT ≤ GN_RATIO × start
+
+
+@dataclass
+class IPMResult:
+    x: np.ndarray
+    z: np.ndarray  # duals of the one-sided rows (linear rows first, then torque upper, torque lower)
+    y: np.ndarray  # via multipliers
+    converged: bool
+    status: str  # "converged" | "max_iter" | "line_search" | "not_finite" | "interrupted"
+    nit: int
+    violation: float  # max normalized violation max(g, 0) at x
+    kkt: float  # ‖∇J + Gᵀz + Eᵀy‖ in J units
+    history: dict = field(default_factory=dict)
+    nfev: int = 0
+    njev: int = 0
+    nhev: int = 0
+    best_violation_x: np.ndarray | None = None
+    g: np.ndarray | None = None  # normalized row values at x (≤ 0 holds), rows as z
+
+
+class _System:
+    """g(x), G(x) for the one-sided normalized rows: linear rows, then the torque rows."""
+
+    def __init__(self, problem, lin: LinearConstraints, torque: TorqueConstraints, evaluate):
+        self.problem, self.torque, self.evaluate = problem, torque, evaluate
+        ineq = ~lin.equality
+        A, off = lin.A[ineq], lin.offset[ineq]
+        lo, hi, sc = lin.lower[ineq], lin.upper[ineq], lin.scale[ineq]
+        up, dn = np.isfinite(hi), np.isfinite(lo)
+        self.G_lin = sp.vstack([A[up].multiply(1 / sc[up, None]), A[dn].multiply(-1 / sc[dn, None])]).tocsr()
+        self.h_lin = np.concatenate(((off[up] - hi[up]) / sc[up], (lo[dn] - off[dn]) / sc[dn]))
+        self.n_lin = self.G_lin.shape[0]
+        self.E = lin.A[lin.equality].toarray()
+        self.e = lin.lower[lin.equality] - lin.offset[lin.equality]
+        tl = np.tile(torque.limit, torque.times.size) if torque.active else np.zeros(0)
+        self.tau_scale = tl
+        self.n_t = tl.size
+
+    @property
+    def size(self) -> int:
+        return self.n_lin + 2 * self.n_t
+
+    def values(self, x, ev) -> np.ndarray:
+        g = [self.G_lin @ x + self.h_lin]
+        if self.n_t:
+            u = self.torque.values(ev.dynamics.tau, ev.extra) / self.tau_scale
+            g += [u - 1.0, -u - 1.0]
+        return np.concatenate(g)
+
+    def jacobian(self, ev) -> sp.csr_matrix:
+        if not self.n_t:
+            return self.G_lin
+        Jt = self.torque.jacobian(ev.dynamics, ev.extra).multiply(1 / self.tau_scale[:, None])
+        return sp.vstack([self.G_lin, Jt, -Jt]).tocsr()
+
+    def torque_multipliers(self, z):
+        if not self.n_t:
+            return None, None
+        zt = z[self.n_lin :]
+        nu = (zt[: self.n_t] - zt[self.n_t :]) / self.tau_scale
+        return self.torque.multipliers(nu)
+
+
+def _factor_solve(K: np.ndarray, rhs: np.ndarray, bandwidth: int, scale: float):
+    """Solve K X = rhs with the modified matrix K̃: banded Cholesky where K is positive definite,
+    else K's eigenvalues flipped, |λ|, and floored at 1e-6·``scale`` (the size of H_L, not of
+    the barrier terms, whose entries grow as μ → 0 and would otherwise set the floor)."""
+    n = K.shape[0]
+    bw = min(bandwidth, n - 1)
+    ab = np.zeros((bw + 1, n))
+    for k in range(bw + 1):
+        ab[k, : n - k] = np.diagonal(K, -k)
+    try:
+        c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
+        if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
+            return scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False), False
+    except np.linalg.LinAlgError:
+        pass
+    w, U = np.linalg.eigh(K)
+    w = np.maximum(np.abs(w), max(1e-6 * scale, np.finfo(float).tiny))
+    return U @ ((U.T @ rhs) / (w[:, None] if rhs.ndim == 2 else w)), True
+
+
+def interior_point(
+    problem,
+    lin: LinearConstraints,
+    torque: TorqueConstraints,
+    evaluate,
+    x0: np.ndarray,
+    *,
+    tol: float = 1e-2,
+    max_iter: int = 200,
+    hessian: str = "newton",
+    switch_ratio: float = 1e-2,
+    callback=None,
+    gap_tol: float | None = None,
+    feas_tol: float = 1e-9,
+) -> IPMResult:
+    """Run the interior-point iterations from ``x0``.
+
+    Args:
+        evaluate: ``x -> ev`` with ``ev.cost``, ``ev.gradient``, ``ev.dynamics`` (at the nodes)
+            and ``ev.extra`` (dynamics at the extra torque check times, or None).
+        tol: stop when ‖∇J + Gᵀz + Eᵀy‖ < tol (J units, the unconstrained test on the
+            Lagrangian), the rows hold to ``feas_tol`` and Σ s z ≤ gap_tol·max(1, J).
+        hessian: "newton" (exact H_L), "bfgs" (damped BFGS of H_L), "hybrid" (BFGS until the
+            KKT residual ≤ switch_ratio × its start, then exact), "steepest" (H_L ≈ c·I).
+    """
+    t0 = time.perf_counter()
+    gap_tol = GAP_TOL if gap_tol is None else gap_tol
+    sysm = _System(problem, lin, torque, evaluate)
+    counts = {"f": 0, "g": 0, "h": 0}
+    x = np.array(x0, dtype=float)
+    E, e = sysm.E, sysm.e
+    if E.shape[0]:
+        x = x - E.T @ np.linalg.solve(E @ E.T, E @ x - e)
+    ev = evaluate(x)
+    counts["f"] += 1
+    counts["g"] += 1
+    grad = ev.gradient
+    sf = min(1.0, 100.0 / max(np.max(np.abs(grad)), 1e-300))
+    g = sysm.values(x, ev)
+    p = g.size
+    s = np.maximum(-g, 1e-2)
+    mu = MU0
+    z = mu / s
+    y = np.zeros(E.shape[0])
+    nu = 1.0
+    Bq = None  # quasi-Newton H_L
+    sub = {"hybrid": "bfgs", "newton": "gauss-newton"}.get(hessian, hessian)
+    hist = {k: [] for k in ("iteration", "fun", "grad_norm", "step", "time", "method", "hessian_modified", "mu", "violation")}
+    best = (np.inf, np.inf, x.copy())
+    status, kkt0 = "max_iter", None
+
+    def record(it, J, kkt, alpha, modified, viol):
+        for k, v in zip(hist, (it, J, kkt, alpha, time.perf_counter() - t0, sub, modified, mu, viol)):
+            hist[k].append(v)
+        if callback is not None:
+            callback({k: v[-1] for k, v in hist.items()})
+
+    Gm = sysm.jacobian(ev) if p else sp.csr_matrix((0, x.size))
+    it, alpha, modified = 0, 0.0, False
+    try:
+        while True:
+            J = ev.cost
+            rd = sf * grad + Gm.T @ z + (E.T @ y if E.shape[0] else 0.0)
+            viol = float(np.max(g, initial=0.0))
+            kkt = float(np.linalg.norm(rd)) / sf
+            gap = float(s @ z) / sf
+            if viol < best[0] - 1e-12 or (viol <= max(best[0], feas_tol) and J < best[1]):
+                best = (viol, J, x.copy())
+            record(it, J, kkt, alpha, modified, viol)
+            kkt0 = kkt if kkt0 is None else kkt0
+            if kkt < tol and viol <= feas_tol and gap <= gap_tol * max(1.0, abs(J)):
+                status = "converged"
+                break
+            if it >= max_iter:
+                break
+            # barrier update (Fiacco–McCormick)
+            rp = g + s
+            if alpha >= 0.9 and not modified and np.max(np.abs(rp), initial=0.0) < 1e-2:
+                mu = max(MU_MIN, min(mu, SIGMA * float(s @ z) / max(p, 1)))
+            while mu > MU_MIN:
+                err = max(np.max(np.abs(rd), initial=0.0), np.max(np.abs(rp), initial=0.0),
+                          np.max(np.abs(s * z - mu), initial=0.0))
+                if err > 10 * mu:
+                    break
+                mu = max(MU_MIN, min(KAPPA * mu, mu**1.5))
+            if hessian == "hybrid" and sub == "bfgs" and kkt <= switch_ratio * kkt0:
+                sub = "newton"
+            if sub == "gauss-newton" and (mu <= GN_MU or kkt <= GN_RATIO * kkt0):
+                sub = "newton"
+            # the Newton system
+            if sub == "gauss-newton":
+                b = problem.basis
+                wW = sf * b.node_weights[:, None] * problem.weights * np.ones_like(ev.dynamics.tau)
+                H = gauss_newton_term(problem, ev.dynamics, wW, b.span, b.local)
+                counts["h"] += 1
+                bw = problem.hessian_bandwidth
+            elif sub == "newton":
+                nodes, extra = sysm.torque_multipliers(z)
+                lam_nodes = np.zeros_like(ev.dynamics.tau) if nodes is None else nodes
+                H = lagrangian_hessian(problem, ev.dynamics, sf, lam_nodes, torque, ev.extra, extra)
+                counts["h"] += 1
+                bw = problem.hessian_bandwidth
+            else:
+                if Bq is None:
+                    c = max(np.linalg.norm(rd), 1.0) if sub == "steepest" else max(np.linalg.norm(sf * grad), 1.0)
+                    Bq = np.eye(x.size) * c
+                H, bw = Bq, x.size - 1
+            Sig = z / s
+            hscale = max(float(np.max(np.abs(np.diagonal(H)))), 1e-300)
+            K = H + (Gm.T @ Gm.multiply(Sig[:, None])).toarray() if p else H.copy()
+            rt = sf * grad + (Gm.T @ (Sig * rp + mu / s) if p else 0.0)
+            if not np.all(np.isfinite(K)) or not np.all(np.isfinite(rt)):
+                status = "not_finite"
+                break
+            if E.shape[0]:
+                sol, modified = _factor_solve(K, np.column_stack([-rt, E.T]), bw, hscale)
+                u, V = sol[:, 0], sol[:, 1:]
+                y_new = np.linalg.solve(E @ V, E @ u - (e - E @ x))
+                dx = u - V @ y_new
+            else:
+                dx, modified = _factor_solve(K, -rt, bw, hscale)
+                y_new = y
+            Gdx = Gm @ dx if p else np.zeros(0)
+            ds = -rp - Gdx
+            dz = Sig * (rp + Gdx) - z + mu / s
+            tau_f = max(FRACTION, 1.0 - mu)
+            a_s = _max_step(s, ds, tau_f)
+            a_z = _max_step(z, dz, tau_f)
+            # merit and its directional derivative
+            rp1 = float(np.abs(rp).sum())
+            dphi = sf * grad @ dx - mu * np.sum(ds / s)
+            if rp1 > 1e-14:
+                curv = max(-(dx @ rt) - (dx @ (E.T @ y_new) if E.shape[0] else 0.0), 0.0)
+                nu = max(nu, (dphi + 0.5 * curv) / (0.9 * rp1))
+            D = dphi - nu * rp1
+            phi0 = sf * J - mu * np.sum(np.log(s)) + nu * rp1
+            alpha, accepted = a_s, False
+            for _ in range(40):
+                xt, st = x + alpha * dx, s + alpha * ds
+                evt = evaluate(xt)
+                counts["f"] += 1
+                Jt = evt.cost
+                if np.isfinite(Jt):
+                    gt = sysm.values(xt, evt)
+                    phit = sf * Jt - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum())
+                    if np.isfinite(phit) and phit <= phi0 + 1e-4 * alpha * min(D, 0.0) + 1e-14 * abs(phi0):
+                        accepted = True
+                        break
+                alpha *= 0.5
+            if not accepted:
+                status = "line_search"
+                break
+            grad_old_L = sf * grad + Gm.T @ (z + a_z * dz) if sub in ("bfgs",) else None
+            x, s, ev, g = xt, st, evt, gt
+            s = np.maximum(s, -g)  # slack reset: only lowers the merit
+            z = z + a_z * dz
+            z = np.clip(z, mu / (1e10 * s), 1e10 * mu / s)
+            y = y_new
+            grad = ev.gradient
+            counts["g"] += 1
+            if not np.all(np.isfinite(grad)):
+                status = "not_finite"
+                break
+            Gm = sysm.jacobian(ev) if p else Gm
+            if sub == "bfgs":
+                yv = sf * grad + Gm.T @ z - grad_old_L
+                Bq = _damped_bfgs(Bq, alpha * dx, yv)
+            it += 1
+    except KeyboardInterrupt:
+        status = "interrupted"
+    viol = float(np.max(g, initial=0.0))
+    rd = sf * grad + Gm.T @ z + (E.T @ y if E.shape[0] else 0.0)
+    return IPMResult(
+        x=x, z=z / sf, y=y / sf, converged=status == "converged", status=status, nit=it, violation=viol,
+        kkt=float(np.linalg.norm(rd)) / sf, history=hist, nfev=counts["f"], njev=counts["g"], nhev=counts["h"],
+        best_violation_x=best[2], g=g,
+    )
+
+
+def _max_step(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
+    """Largest α ≤ 1 with v + α dv ≥ (1 − τ) v."""
+    neg = dv < 0
+    if not np.any(neg):
+        return 1.0
+    return float(min(1.0, np.min(-tau * v[neg] / dv[neg])))
+
+
+def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update of a Lagrangian Hessian approximation (Nocedal & Wright, Proc. 18.2)."""
+    Bs = B @ s
+    sBs = float(s @ Bs)
+    if sBs <= 0:
+        return B
+    sy = float(s @ y)
+    theta = 1.0 if sy >= 0.2 * sBs else 0.8 * sBs / (sBs - sy)
+    r = theta * y + (1 - theta) * Bs
+    return B - np.outer(Bs, Bs) / sBs + np.outer(r, r) / float(s @ r)
