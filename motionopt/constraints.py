@@ -122,7 +122,10 @@ class LinearConstraints:
         cat = np.concatenate
         return cls(
             sp.vstack([p.A for p in parts]).tocsr(),
-            *(cat([getattr(p, f) for p in parts]) for f in ("offset", "lower", "upper", "scale", "kind", "joint", "index")),
+            *(
+                cat([getattr(p, f) for p in parts])
+                for f in ("offset", "lower", "upper", "scale", "kind", "joint", "index")
+            ),
         )
 
     @classmethod
@@ -164,8 +167,14 @@ class LinearConstraints:
                 k = rows.size
                 parts.append(
                     cls(
-                        A, off[rows, j], np.full(k, lo[j]), np.full(k, hi[j]), np.full(k, scale),
-                        np.full(k, kind, dtype=object), np.full(k, j), rows,
+                        A,
+                        off[rows, j],
+                        np.full(k, lo[j]),
+                        np.full(k, hi[j]),
+                        np.full(k, scale),
+                        np.full(k, kind, dtype=object),
+                        np.full(k, j),
+                        rows,
                     )
                 )
         return cls.stack(parts, problem.size), problems
@@ -204,8 +213,14 @@ def via_constraints(problem, via, joint_names) -> LinearConstraints:
     k = len(vals)
     v = np.array(vals)
     return LinearConstraints(
-        sp.csr_matrix(np.array(rows_A).reshape(k, problem.size)), np.zeros(k), v, v.copy(), np.ones(k),
-        np.full(k, "via", dtype=object), np.array(joints, dtype=int), np.array(idx, dtype=int),
+        sp.csr_matrix(np.array(rows_A).reshape(k, problem.size)),
+        np.zeros(k),
+        v,
+        v.copy(),
+        np.ones(k),
+        np.full(k, "via", dtype=object),
+        np.array(joints, dtype=int),
+        np.array(idx, dtype=int),
     )
 
 
@@ -316,7 +331,9 @@ class TorqueConstraints:
         return lam[:N], lam[N:]
 
 
-def lagrangian_hessian(problem, dyn_nodes, objective_scale: float, lam_nodes, torque=None, dyn_extra=None, lam_extra=None):
+def lagrangian_hessian(
+    problem, dyn_nodes, objective_scale: float, lam_nodes, torque=None, dyn_extra=None, lam_extra=None
+):
     """∇²(s·J + Σ ν_ki τ_i(t_k)) ``(size, size)``: eq. (14) for s·J with λ = s·w_k W τ_k + ν_k at
     the nodes (one λ-contraction), plus the contraction with ν at the extra check times of
     ``torque`` (a :class:`TorqueConstraints`).
@@ -333,3 +350,54 @@ def lagrangian_hessian(problem, dyn_nodes, objective_scale: float, lam_nodes, to
     if dyn_extra is not None and lam_extra is not None and np.any(lam_extra):
         H += second_order_term(problem, dyn_extra, lam_extra, torque.extra_span, torque.extra_beta)
     return H
+
+
+def check_via(via, joint_names, tf: float, limits: Limits | None, where: str = "via") -> tuple:
+    """Check via points ``[(t, q), ...]`` (q: nv numbers with None/NaN for a free joint, or a
+    mapping joint name → value) and return them as ``((t, (q_0 | None, ...)), ...)``."""
+    from .exceptions import did_you_mean
+
+    out = []
+    names = list(joint_names)
+    for e, entry in enumerate(via or ()):
+        w = f"{where}[{e}]"
+        if isinstance(entry, dict):
+            unknown = [k for k in entry if k not in ("t", "q")]
+            if unknown:
+                raise MotionoptError(f"{w}: unknown field {unknown[0]!r}" + did_you_mean(str(unknown[0]), ("t", "q")))
+            if "t" not in entry or "q" not in entry:
+                raise MotionoptError(f"{w}: needs both t [s] and q (a list of {len(names)} numbers or joint = value)")
+            t, q = entry["t"], entry["q"]
+        else:
+            try:
+                t, q = entry
+            except (TypeError, ValueError):
+                raise MotionoptError(f"{w} must be (t, q), got {entry!r}") from None
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not 0 < t < tf:
+            raise MotionoptError(f"{w}: t must be a time strictly inside (0, tf = {tf:g}) s, got {t!r}")
+        if isinstance(q, tuple) and q and all(isinstance(v, tuple) for v in q):
+            q = dict(q)  # a frozen table (ProblemSpec)
+        if isinstance(q, dict):
+            qv: list = [None] * len(names)
+            for name, value in q.items():
+                if name not in names:
+                    raise MotionoptError(f"{w}: q: unknown joint {name!r}" + did_you_mean(str(name), names))
+                qv[names.index(name)] = value
+        elif isinstance(q, (list, tuple, np.ndarray)) and len(q) == len(names):
+            qv = [None if (v is None or (isinstance(v, float) and np.isnan(v))) else v for v in q]
+        else:
+            raise MotionoptError(f"{w}: q must be a list of {len(names)} numbers or a table joint = value, got {q!r}")
+        for j, v in enumerate(qv):
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+                raise MotionoptError(f"{w}: q of joint {names[j]!r} must be a finite number, got {v!r}")
+            if limits is not None and not limits.lower[j] <= v <= limits.upper[j]:
+                raise MotionoptError(
+                    f"{w}: q = {v:g} of joint {names[j]!r} is outside its position limits "
+                    f"[{limits.lower[j]:.6g}, {limits.upper[j]:.6g}]"
+                )
+        if all(v is None for v in qv):
+            raise MotionoptError(f"{w}: q gives no joint")
+        out.append((float(t), tuple(None if v is None else float(v) for v in qv)))
+    return tuple(out)

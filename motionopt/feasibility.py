@@ -8,6 +8,7 @@ per kind, the largest use of each joint's limit.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ def dense_times(problem, per_span: int = DENSE_PER_SPAN) -> np.ndarray:
     """``per_span`` evenly spaced times in every knot span, both ends included ``(T,)`` [s]."""
     d = problem.degree
     interior = problem.basis.knots[d : problem.m + 1]
-    t = [np.linspace(a, b, per_span, endpoint=False) for a, b in zip(interior[:-1], interior[1:])]
+    t = [np.linspace(a, b, per_span, endpoint=False) for a, b in itertools.pairwise(interior)]
     return np.concatenate([*t, [problem.tf]])
 
 
@@ -61,8 +62,8 @@ class LimitUse:
 def _ratios(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(T, nv) use of [lo, hi]: |value − mid| / half-width for a range; NaN where unlimited."""
     ok = np.isfinite(lo) & np.isfinite(hi)
-    mid = np.where(ok, 0.5 * (lo + hi), 0.0)
-    half = np.where(ok, 0.5 * (hi - lo), 1.0)
+    lo, hi = np.where(ok, lo, -1.0), np.where(ok, hi, 1.0)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     r = np.abs(values - mid) / half
     return np.where(ok, r, np.nan)
 

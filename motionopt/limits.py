@@ -33,8 +33,10 @@ from typing import Any
 import numpy as np
 
 from .exceptions import MotionoptError, did_you_mean
+from .spec import _limits_option as freeze
+from .spec import _thaw
 
-__all__ = ["HUGE", "KINDS", "UNITS", "Limits"]
+__all__ = ["HUGE", "KINDS", "UNITS", "Limits", "endpoint_limits", "freeze", "problem_limits"]
 
 KINDS = ("position", "velocity", "acceleration", "torque")
 UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "torque": "N·m"}
@@ -133,7 +135,8 @@ class Limits:
             raise MotionoptError(f"{where}: scale must be positive, got {scale:g}")
         lo, hi = np.asarray(robot.lower, float), np.asarray(robot.upper, float)
         ok = np.isfinite(lo) & np.isfinite(hi) & (np.abs(lo) < HUGE) & (np.abs(hi) < HUGE) & (hi > lo)
-        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        lo_ok, hi_ok = np.where(ok, lo, 0.0), np.where(ok, hi, 0.0)
+        mid, half = 0.5 * (lo_ok + hi_ok), 0.5 * (hi_ok - lo_ok)
         lower = np.where(ok, mid - scale * half, -np.inf)
         upper = np.where(ok, mid + scale * half, np.inf)
 
@@ -165,7 +168,8 @@ class Limits:
             for joint, value in spec.items():
                 if joint not in names:
                     raise MotionoptError(
-                        f"{where}: {kind}: unknown joint {joint!r}" + did_you_mean(str(joint), names)
+                        f"{where}: {kind}: unknown joint {joint!r}"
+                        + did_you_mean(str(joint), names)
                         + f" (joints: {', '.join(names)})"
                     )
                 j = names.index(joint)
@@ -202,7 +206,8 @@ class Limits:
         for key in table:
             if key not in TABLE_FIELDS:
                 raise MotionoptError(
-                    f"{where}: unknown field {key!r}" + did_you_mean(str(key), TABLE_FIELDS)
+                    f"{where}: unknown field {key!r}"
+                    + did_you_mean(str(key), TABLE_FIELDS)
                     + f" (fields: {', '.join(TABLE_FIELDS)})"
                 )
         kinds = {k: table.get(k, True) for k in KINDS}
@@ -270,3 +275,44 @@ class Limits:
     def __repr__(self) -> str:
         counts = ", ".join(f"{k}: {int(self.limited(k).sum())}/{self.nv}" for k in KINDS)
         return f"Limits({counts} joints limited)"
+
+
+# ---- the `limits` option of a problem (MotionProblem, ProblemSpec, problem files) -----------
+def problem_limits(robot, option: Any, *, where: str = "limits") -> Limits | None:
+    """The limits a problem enforces: ``"model"`` / ``True`` (the model's), ``None`` / ``False``
+    (none: the paper's unconstrained problem), a :class:`Limits`, or a ``[limits]`` table."""
+    if option is None or option is False:
+        return None
+    if option == "model" or option is True:
+        return Limits.from_model(robot, where=where)
+    if isinstance(option, Limits):
+        if option.joint_names != tuple(robot.joint_names):
+            raise MotionoptError(f"{where}: the Limits are for joints {list(option.joint_names)}, not this robot's")
+        return option
+    if isinstance(option, tuple):
+        option = _thaw(option)
+    if isinstance(option, Mapping):
+        return Limits.from_dict(option, robot, where=where)
+    raise MotionoptError(f'{where} must be "model", None, a motionopt.Limits or a [limits] table, got {option!r}')
+
+
+def endpoint_limits(limits: Limits | None, q0: np.ndarray, qf: np.ndarray, allow_outside: bool) -> Limits | None:
+    """Check q0 and qf against the position limits a problem enforces; with ``allow_outside``,
+    drop the position limits of the joints where they lie outside (they cannot hold there)."""
+    if limits is None:
+        return None
+    if not allow_outside:
+        for name, q in (("q0", q0), ("qf", qf)):
+            try:
+                limits.check_configuration(name, q)
+            except MotionoptError as e:
+                raise MotionoptError(
+                    f"{e} (allow_outside_limits=True, or --allow-outside-limits, accepts it)"
+                ) from None
+        return limits
+    out = (q0 < limits.lower) | (q0 > limits.upper) | (qf < limits.lower) | (qf > limits.upper)
+    if not out.any():
+        return limits
+    lower, upper = limits.lower.copy(), limits.upper.copy()
+    lower[out], upper[out] = -np.inf, np.inf
+    return Limits(limits.joint_names, lower, upper, limits.velocity, limits.acceleration, limits.torque)

@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from . import pickling
+from .constraints import check_via
 from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
+from .limits import endpoint_limits, freeze, problem_limits
 from .robot import Robot, load_robot
 from .spec import (
     BOUNDARIES,
@@ -102,8 +104,14 @@ class MotionProblem:
         initial: ``"linear"`` (the paper's linear interpolation: control point c at
             q0 + c/(m−1)·(qf − q0) on the joint-space line, for the free c) or an array
             of control points ``(m, nv)``.
-        allow_outside_limits: accept q0 / qf outside the joint limits.
+        allow_outside_limits: accept q0 / qf outside the joint limits (the position limits of
+            such a joint are then not enforced).
         hessian: ``"exact"`` (eq. 14) or ``"gauss-newton"`` (its first term only).
+        limits: ``"model"`` (default: the robot's position, velocity and torque limits, see
+            :class:`motionopt.Limits`), ``None`` (the paper's unconstrained problem), a
+            :class:`~motionopt.Limits`, or a ``[limits]`` table (overrides, ``scale``, kinds off).
+        via: via points ``[(t, q), ...]`` [s, rad or m]: q a list of nv numbers (``None`` for a
+            free joint) or a mapping joint name → value; the motion passes through them.
     """
 
     def __init__(
@@ -121,6 +129,8 @@ class MotionProblem:
         initial=INITIAL,
         allow_outside_limits: bool = False,
         hessian: str = HESSIAN,
+        limits="model",
+        via=None,
     ) -> None:
         n = robot.nv
         self.robot = robot
@@ -136,6 +146,8 @@ class MotionProblem:
                         f"of joint {robot.joint_names[j]!r} (allow_outside_limits=True, or --allow-outside-limits, "
                         "accepts it)"
                     )
+        self.limits_option = freeze(limits)
+        self.limits = endpoint_limits(problem_limits(robot, limits), self.q0, self.qf, allow_outside_limits)
         try:
             tf = float(tf)
         except (TypeError, ValueError):
@@ -176,6 +188,7 @@ class MotionProblem:
         self._P_fixed[:fixed_each_end] = self.q0
         self._P_fixed[self.m - fixed_each_end :] = self.qf
         self._initial = self._initial_points(initial)
+        self.via = check_via(via, robot.joint_names, self.tf, self.limits)
         with np.errstate(all="ignore"):
             finite = all(np.all(np.isfinite(s)) for s in self._states(self.initial_guess()))
         if not finite:
@@ -185,6 +198,11 @@ class MotionProblem:
             )
 
     # ---- decision vector ↔ control points -------------------------------------------------
+    @property
+    def constrained(self) -> bool:
+        """Whether any limit or via point applies (else the paper's unconstrained problem)."""
+        return bool(self.via) or (self.limits is not None and self.limits.any)
+
     @property
     def nv(self) -> int:
         return self.robot.nv
@@ -297,6 +315,9 @@ class MotionProblem:
                 if beside.exists() or source.lower().endswith((".urdf", ".xml")) or os.sep in source:
                     source = str(beside.resolve())
             robot = load_robot(source, lock=dict(spec.lock) or None, fixed_base=spec.fixed_base)
+        prefix = f"{spec.source}: " if spec.source else ""
+        checked = problem_limits(robot, spec.limits, where=f"{prefix}[limits]")
+        check_via(spec.via, robot.joint_names, float(spec.tf), checked, where=f"{prefix}via")
         initial = spec.initial
         if not isinstance(initial, str):
             try:
@@ -316,6 +337,8 @@ class MotionProblem:
             initial=initial,
             allow_outside_limits=spec.allow_outside_limits,
             hessian=spec.hessian,
+            limits=spec.limits,
+            via=spec.via,
         )
 
     def to_spec(self) -> ProblemSpec:
@@ -337,6 +360,8 @@ class MotionProblem:
             fixed_base=bool(r.fixed_base),
             allow_outside_limits=self.allow_outside_limits,
             hessian=self.hessian_kind,
+            limits=self.limits_option,
+            via=self.via,
         )
 
     def spec(self) -> dict:

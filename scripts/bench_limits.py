@@ -38,7 +38,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import ROOT, source_state, thread_settings  # noqa: E402
 
 import motionopt  # noqa: E402
-from motionopt.constrained import solve_limited  # noqa: E402
 from motionopt.constraints import LinearConstraints  # noqa: E402
 from motionopt.feasibility import limit_use  # noqa: E402
 from motionopt.limits import KINDS, Limits  # noqa: E402
@@ -128,12 +127,13 @@ def run_scipy(problem, limits, method):
 
 
 def run_motionopt(problem, limits, method):
-    res = solve_limited(problem, limits, method=method)
+    res = motionopt.solve(problem, method=method)
     return res.x, int(res.nit), res.message
 
 
 def pin_tau(robot):
     model, data = robot.model, robot.model.createData()
+
     def tau(q, v, a):
         return np.array([pin.rnea(model, data, robot.to_pinocchio(q[k]), v[k], a[k]) for k in range(len(q))])
 

@@ -24,6 +24,7 @@ from ..exceptions import MotionoptError
 from ..problem import MotionProblem
 from ..spec import METHODS, SolverOptions
 from .bfgs import Bfgs
+from .constrained import solve_limited
 from .driver import Direction, run
 from .hybrid import Hybrid
 from .newton import Newton, newton_direction, to_banded
@@ -74,6 +75,11 @@ def solve(
             the paper's argmin α), ``switch_ratio``, ``radius``, ``max_radius``, ``coarse``,
             ``starts``, ``seed``, ``workers``.
 
+    A problem with joint limits or via points (``problem.constrained``; limits are on by
+    default, ``MotionProblem(..., limits=None)`` is the paper's problem) is solved by the
+    interior-point method of :mod:`.constrained`, where ``method`` picks the Hessian of the
+    Lagrangian; every other problem exactly as before.
+
     Returns:
         :class:`SolveResult`. Ctrl-C during the run returns the best iterate with
         ``status = 4`` (interrupted) instead of raising. The problem is not changed: the
@@ -101,6 +107,8 @@ def solve(
         from .multistart import solve_multistart
 
         return solve_multistart(solve, problem, options, x0)
+    if getattr(problem, "constrained", False):  # joint limits or via points: the interior-point method
+        return solve_limited(problem, options, x0=x, callback=callback)
     objective = Objective(problem)
     with threadpool_limits(limits=1, user_api="blas"):
         if options.method == "trust-region":

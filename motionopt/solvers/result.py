@@ -7,6 +7,7 @@
 | 2 | ``LINE_SEARCH_FAILED`` | the line search could not decrease J; the best iterate is returned |
 | 3 | ``NOT_FINITE`` | J, its gradient or the Hessian is not finite; stopped at the last finite iterate |
 | 4 | ``INTERRUPTED`` | Ctrl-C or SIGTERM; the best iterate so far is returned |
+| 5 | ``INFEASIBLE`` | no motion within the limits was found; the least-violating motion is returned |
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from ..spec import SAMPLES
 
 __all__ = [
     "CONVERGED",
+    "INFEASIBLE",
     "INTERRUPTED",
     "LINE_SEARCH_FAILED",
     "MAX_ITER",
@@ -31,7 +33,7 @@ __all__ = [
     "status_message",
 ]
 
-CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE, INTERRUPTED = 0, 1, 2, 3, 4
+CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE, INTERRUPTED, INFEASIBLE = 0, 1, 2, 3, 4, 5
 
 # status → message template (the fields are filled in by status_message)
 MESSAGES: dict[int, str] = {
@@ -42,6 +44,7 @@ MESSAGES: dict[int, str] = {
     ),
     NOT_FINITE: "{quantity} is not finite at {where}",
     INTERRUPTED: "interrupted; the best iterate so far is returned",
+    INFEASIBLE: "no motion within the limits found: {worst}; the least-violating motion is returned",
 }
 
 

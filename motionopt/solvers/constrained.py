@@ -1,6 +1,6 @@
 """Solve a motion problem within joint limits: convex-hull rows for position, velocity and
 acceleration, torque rows at the quadrature nodes, the interior-point method of
-:mod:`motionopt.ipm`, then the dense check (≥ 20 points per knot span): where a torque
+:mod:`.interior_point`, then the dense check (≥ 20 points per knot span): where a torque
 limit is exceeded by more than ``dense_tol`` between the nodes, those times become extra
 check points and the problem is solved again from the last motion.
 """
@@ -13,15 +13,16 @@ from functools import cached_property
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .constraints import LinearConstraints, TorqueConstraints, via_constraints
-from .exceptions import MotionoptError
-from .feasibility import DENSE_PER_SPAN, limit_use, shortest_durations
-from .ipm import interior_point
-from .limits import KINDS, UNITS, Limits
+from ..constraints import LinearConstraints, TorqueConstraints, via_constraints
+from ..exceptions import MotionoptError
+from ..feasibility import DENSE_PER_SPAN, limit_use, shortest_durations
+from ..limits import KINDS, UNITS, Limits
+from ..spec import SolverOptions
+from .interior_point import interior_point
+from .result import INFEASIBLE, SolveResult, status_message
 
-__all__ = ["INFEASIBLE", "InfeasibleError", "check_feasible", "solve_limited"]
+__all__ = ["InfeasibleError", "check_feasible", "solve_limited"]
 
-INFEASIBLE = 5  # status: no motion within the limits was found; the least-violating one is returned
 DENSE_TOL = 1e-3
 MAX_REFINEMENTS = 6
 
@@ -63,25 +64,26 @@ def check_feasible(problem, limits: Limits) -> None:
     acceleration limits cannot be met in ``problem.tf`` by any spline of this size."""
     short = shortest_durations(problem, limits)
     if short:
-        j, tf_min, why = max(short, key=lambda s: s[1])
+        _, tf_min, why = max(short, key=lambda s: s[1])
         raise InfeasibleError(f"infeasible: {why}; use tf ≥ {tf_min * (1 + 1e-6):.4g} s (or raise the limit)")
 
 
 def solve_limited(
     problem,
-    limits: Limits,
+    options: SolverOptions | None = None,
     *,
-    via=None,
-    method: str = "newton",
-    tol: float = 1e-2,
-    max_iter: int | None = None,
     x0: np.ndarray | None = None,
     callback=None,
-    switch_ratio: float = 1e-2,
     dense_tol: float = DENSE_TOL,
     per_span: int = DENSE_PER_SPAN,
-):
-    """Minimize J within ``limits`` (and through the via points).
+) -> SolveResult:
+    """Minimize J within ``problem.limits`` and through ``problem.via``.
+
+    ``options.method`` picks the Hessian of the Lagrangian in the interior-point steps:
+    ``"newton"`` (exact, eq. 14 with the torque multipliers; Gauss–Newton while the barrier
+    parameter is large), ``"bfgs"`` (damped BFGS), ``"hybrid"`` (BFGS, then exact),
+    ``"steepest"`` (a multiple of the identity). ``options.line_search`` does not apply: steps
+    are accepted by backtracking on the merit function.
 
     Returns a :class:`~motionopt.solvers.SolveResult` with, besides the usual fields:
     ``kkt`` (‖∇J + Gᵀz + Eᵀy‖, which ``grad_norm`` also holds), ``limit_use`` (per kind: the
@@ -91,28 +93,38 @@ def solve_limited(
     Status 5 (not ``success``) if no motion within the limits was found: ``x`` is then the
     least-violating motion and ``message`` names the limit and the joint.
     """
-    from .solvers import SolveResult  # solvers sit beside this module; imported late
-
+    options = options or SolverOptions()
+    method, tol, switch_ratio = options.method, options.tol, options.switch_ratio
+    if method == "trust-region":  # the interior-point steps use the exact Hessian and their own merit
+        method = "newton"
+    limits = problem.limits if problem.limits is not None else Limits.none(problem.robot.joint_names)
     t0 = time.perf_counter()
     lin, trouble = LinearConstraints.from_limits(problem, limits)
     if trouble:
         raise MotionoptError(trouble[0])
-    via_rows = via_constraints(problem, via, limits.joint_names)
+    via_rows = via_constraints(problem, problem.via, limits.joint_names)
     lin = LinearConstraints.stack([lin, via_rows], problem.size)
     check_feasible(problem, limits)
     x = problem.initial_guess() if x0 is None else np.asarray(x0, dtype=float).copy()
     if x.shape != (problem.size,):
         raise MotionoptError(f"x0 must have shape ({problem.size},), got {x.shape}")
-    cap = max_iter if max_iter is not None else {"newton": 200, "hybrid": 300, "bfgs": 1000, "steepest": 5000}[method]
+    cap = options.iteration_cap
     extra: list[float] = []
     history: dict | None = None
     totals = [0, 0, 0, 0]
     with threadpool_limits(limits=1, user_api="blas"):
-        for refinement in range(MAX_REFINEMENTS + 1):
+        for refinement in range(MAX_REFINEMENTS + 1):  # noqa: B007 (reported below)
             torque = TorqueConstraints(problem, limits, extra)
             res = interior_point(
-                problem, lin, torque, lambda x, tq=torque: _Evaluation(problem, tq, x), x,
-                tol=tol, max_iter=max(cap - totals[0], 0), hessian=method, switch_ratio=switch_ratio,
+                problem,
+                lin,
+                torque,
+                lambda x, tq=torque: _Evaluation(problem, tq, x),
+                x,
+                tol=tol,
+                max_iter=max(cap - totals[0], 0),
+                hessian=method,
+                switch_ratio=switch_ratio,
                 callback=callback,
             )
             history = _merge(history, res.history)
@@ -129,9 +141,8 @@ def solve_limited(
         status, message = 4, "interrupted; the best iterate so far is returned"
     elif worst is not None:
         status = INFEASIBLE
-        message = (
-            f"no motion within the limits found ({res.status.replace('_', ' ')} after {totals[0]} iterations): {worst}; "
-            "the least-violating motion is returned"
+        message = status_message(
+            INFEASIBLE, worst=f"{worst} ({res.status.replace('_', ' ')} after {totals[0]} iterations)"
         )
     elif not res.converged:
         status = {"max_iter": 1, "line_search": 2, "not_finite": 3}[res.status]
@@ -140,13 +151,33 @@ def solve_limited(
         status = 0
         message = f"converged within the limits: KKT residual {res.kkt:.3g} < tol = {tol:g}"
     return SolveResult(
-        x=x, fun=float(ev.cost), jac=ev.gradient, grad_norm=float(res.kkt), kkt=float(res.kkt),
-        success=status == 0, status=status, message=message, nit=totals[0], nfev=totals[1], njev=totals[2],
-        nhev=totals[3], method=method, line_search="merit", tol=tol, time=time.perf_counter() - t0,
-        interrupted=status == 4, history=history, problem=problem, limits=limits,
+        x=x,
+        fun=float(ev.cost),
+        jac=ev.gradient,
+        grad_norm=float(res.kkt),
+        kkt=float(res.kkt),
+        success=status == 0,
+        status=status,
+        message=message,
+        nit=totals[0],
+        nfev=totals[1],
+        njev=totals[2],
+        nhev=totals[3],
+        method=method,
+        line_search="merit",
+        tol=tol,
+        options=options,
+        time=time.perf_counter() - t0,
+        interrupted=status == 4,
+        history=history,
+        problem=problem,
+        limits=limits,
         limit_use={k: use[k].to_dict(limits.joint_names) for k in KINDS},
-        active=_active(res, lin, torque, limits), unlimited={k: limits.unlimited_joints(k) for k in KINDS},
-        check_times=list(extra), refinements=refinement, multipliers=res.z,
+        active=_active(res, lin, torque, limits),
+        unlimited={k: limits.unlimited_joints(k) for k in KINDS},
+        check_times=list(extra),
+        refinements=refinement,
+        multipliers=res.z,
     )
 
 
@@ -196,7 +227,9 @@ def _worst_violation(use: dict, limits: Limits, tol: float) -> str | None:
     j = limits.joint_names.index(u.joint)
     lo, hi = limits.bounds(kind)
     size = f"[{lo[j]:.4g}, {hi[j]:.4g}] {UNITS[kind]}" if kind == "position" else f"{hi[j]:.4g} {UNITS[kind]}"
-    return f"the {kind} limit of joint {u.joint!r} ({size}) is exceeded by {100 * (ratio - 1):.3g} % at t = {u.at:.4g} s"
+    return (
+        f"the {kind} limit of joint {u.joint!r} ({size}) is exceeded by {100 * (ratio - 1):.3g} % at t = {u.at:.4g} s"
+    )
 
 
 def _active(res, lin: LinearConstraints, torque: TorqueConstraints, limits: Limits, rel: float = 1e-5) -> list[dict]:

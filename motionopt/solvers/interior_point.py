@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from .constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
+from ..constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
 
 __all__ = ["IPMResult", "interior_point"]
 
@@ -36,6 +36,7 @@ MU0 = 1.0  # initial barrier parameter (rows are normalized, J scaled to ‖∇J
 MU_MIN = 1e-11
 KAPPA = 0.2  # monotone decrease μ ← min(KAPPA μ, μ^1.5) once the barrier problem is solved
 SIGMA = 0.05  # after a full, unmodified step: μ ← min(μ, SIGMA · sᵀz / rows)
+ADAPT_FLOOR = 0.1  # the adaptive rule lowers μ by at most this factor per iteration
 GAP_TOL = 1e-7  # stop when Σ s z ≤ GAP_TOL · max(1, J): J within that of the constrained minimum
 GN_MU, GN_RATIO = 1e-3, 1e-2  # "newton" uses the Gauss–Newton H_L until μ ≤ GN_MU or KKT ≤ GN_RATIO × start
 
@@ -101,10 +102,11 @@ class _System:
         return self.torque.multipliers(nu)
 
 
-def _factor_solve(K: np.ndarray, rhs: np.ndarray, bandwidth: int, scale: float):
-    """Solve K X = rhs with the modified matrix K̃: banded Cholesky where K is positive definite,
-    else K's eigenvalues flipped, |λ|, and floored at 1e-6·``scale`` (the size of H_L, not of
-    the barrier terms, whose entries grow as μ → 0 and would otherwise set the floor)."""
+def _factorize(K: np.ndarray, bandwidth: int, scale: float):
+    """``(solve, modified)``: ``solve(rhs)`` applies K̃⁻¹ for the modified matrix K̃: banded
+    Cholesky where K is positive definite, else K's eigenvalues flipped, |λ|, and floored at
+    1e-6·``scale`` (the size of H_L, not of the barrier terms, whose entries grow as μ → 0 and
+    would otherwise set the floor)."""
     n = K.shape[0]
     bw = min(bandwidth, n - 1)
     ab = np.zeros((bw + 1, n))
@@ -113,12 +115,12 @@ def _factor_solve(K: np.ndarray, rhs: np.ndarray, bandwidth: int, scale: float):
     try:
         c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
         if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
-            return scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False), False
+            return (lambda rhs: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), False
     except np.linalg.LinAlgError:
         pass
     w, U = np.linalg.eigh(K)
     w = np.maximum(np.abs(w), max(1e-6 * scale, np.finfo(float).tiny))
-    return U @ ((U.T @ rhs) / (w[:, None] if rhs.ndim == 2 else w)), True
+    return (lambda rhs: U @ ((U.T @ rhs) / (w[:, None] if rhs.ndim == 2 else w))), True
 
 
 def interior_point(
@@ -168,7 +170,10 @@ def interior_point(
     nu = 1.0
     Bq = None  # quasi-Newton H_L
     sub = {"hybrid": "bfgs", "newton": "gauss-newton"}.get(hessian, hessian)
-    hist = {k: [] for k in ("iteration", "fun", "grad_norm", "step", "time", "method", "hessian_modified", "mu", "violation")}
+    hist = {
+        k: []
+        for k in ("iteration", "fun", "grad_norm", "step", "time", "method", "hessian_modified", "mu", "violation")
+    }
     best = (np.inf, np.inf, x.copy())
     status, kkt0 = "max_iter", None
 
@@ -199,10 +204,13 @@ def interior_point(
             # barrier update (Fiacco–McCormick)
             rp = g + s
             if alpha >= 0.9 and not modified and np.max(np.abs(rp), initial=0.0) < 1e-2:
-                mu = max(MU_MIN, min(mu, SIGMA * float(s @ z) / max(p, 1)))
+                mu = max(MU_MIN, min(mu, max(SIGMA * float(s @ z) / max(p, 1), ADAPT_FLOOR * mu)))
             while mu > MU_MIN:
-                err = max(np.max(np.abs(rd), initial=0.0), np.max(np.abs(rp), initial=0.0),
-                          np.max(np.abs(s * z - mu), initial=0.0))
+                err = max(
+                    np.max(np.abs(rd), initial=0.0),
+                    np.max(np.abs(rp), initial=0.0),
+                    np.max(np.abs(s * z - mu), initial=0.0),
+                )
                 if err > 10 * mu:
                     break
                 mu = max(MU_MIN, min(KAPPA * mu, mu**1.5))
@@ -235,14 +243,18 @@ def interior_point(
             if not np.all(np.isfinite(K)) or not np.all(np.isfinite(rt)):
                 status = "not_finite"
                 break
-            if E.shape[0]:
-                sol, modified = _factor_solve(K, np.column_stack([-rt, E.T]), bw, hscale)
-                u, V = sol[:, 0], sol[:, 1:]
+            solve, modified = _factorize(K, bw, hscale)
+            V = solve(E.T) if E.shape[0] else None
+
+            def step(rt, V=V, solve=solve, x=x, y=y):
+                """Δx and the via multipliers for the right-hand side rt (Schur complement on E)."""
+                u = solve(-rt)
+                if V is None:
+                    return u, y
                 y_new = np.linalg.solve(E @ V, E @ u - (e - E @ x))
-                dx = u - V @ y_new
-            else:
-                dx, modified = _factor_solve(K, -rt, bw, hscale)
-                y_new = y
+                return u - V @ y_new, y_new
+
+            dx, y_new = step(rt)
             Gdx = Gm @ dx if p else np.zeros(0)
             ds = -rp - Gdx
             dz = Sig * (rp + Gdx) - z + mu / s
@@ -254,21 +266,39 @@ def interior_point(
             dphi = sf * grad @ dx - mu * np.sum(ds / s)
             if rp1 > 1e-14:
                 curv = max(-(dx @ rt) - (dx @ (E.T @ y_new) if E.shape[0] else 0.0), 0.0)
-                nu = max(nu, (dphi + 0.5 * curv) / (0.9 * rp1))
+                zn = float(np.max(np.abs(z + a_z * dz), initial=0.0))
+                # Nocedal & Wright (18.36), the growth capped: a tiny residual must not blow ν up
+                nu = max(nu, min((dphi + 0.5 * curv) / (0.9 * rp1), max(10 * nu, 2 * zn)))
             D = dphi - nu * rp1
             phi0 = sf * J - mu * np.sum(np.log(s)) + nu * rp1
             alpha, accepted = a_s, False
-            for _ in range(40):
-                xt, st = x + alpha * dx, s + alpha * ds
+
+            def merit(xt, st, mu=mu, nu=nu):
                 evt = evaluate(xt)
                 counts["f"] += 1
-                Jt = evt.cost
-                if np.isfinite(Jt):
-                    gt = sysm.values(xt, evt)
-                    phit = sf * Jt - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum())
-                    if np.isfinite(phit) and phit <= phi0 + 1e-4 * alpha * min(D, 0.0) + 1e-14 * abs(phi0):
-                        accepted = True
-                        break
+                if not np.isfinite(evt.cost):
+                    return np.inf, evt, None
+                gt = sysm.values(xt, evt)
+                return sf * evt.cost - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum()), evt, gt
+
+            for trial in range(40):
+                xt, st = x + alpha * dx, s + alpha * ds
+                phit, evt, gt = merit(xt, st)
+                if np.isfinite(phit) and phit <= phi0 + 1e-4 * alpha * min(D, 0.0) + 1e-14 * abs(phi0):
+                    accepted = True
+                    break
+                if trial == 0 and gt is not None and sysm.n_t:
+                    # second-order correction (Nocedal & Wright §18.3): the full step was rejected;
+                    # correct it for the curvature of the torque rows with the same factorization
+                    rp_soc = alpha * rp + gt + st
+                    dx_c, y_c = step(sf * grad + Gm.T @ (Sig * rp_soc + mu / s))
+                    ds_c = -rp_soc - Gm @ dx_c
+                    a_c = _max_step(s, ds_c, tau_f)
+                    if a_c >= 0.99 * alpha:
+                        phic, evc, gc = merit(x + a_c * dx_c, s + a_c * ds_c)
+                        if np.isfinite(phic) and phic <= phi0 + 1e-4 * alpha * min(D, 0.0):
+                            xt, st, evt, gt, y_new, accepted = x + a_c * dx_c, s + a_c * ds_c, evc, gc, y_c, True
+                            break
                 alpha *= 0.5
             if not accepted:
                 status = "line_search"
@@ -294,9 +324,20 @@ def interior_point(
     viol = float(np.max(g, initial=0.0))
     rd = sf * grad + Gm.T @ z + (E.T @ y if E.shape[0] else 0.0)
     return IPMResult(
-        x=x, z=z / sf, y=y / sf, converged=status == "converged", status=status, nit=it, violation=viol,
-        kkt=float(np.linalg.norm(rd)) / sf, history=hist, nfev=counts["f"], njev=counts["g"], nhev=counts["h"],
-        best_violation_x=best[2], g=g,
+        x=x,
+        z=z / sf,
+        y=y / sf,
+        converged=status == "converged",
+        status=status,
+        nit=it,
+        violation=viol,
+        kkt=float(np.linalg.norm(rd)) / sf,
+        history=hist,
+        nfev=counts["f"],
+        njev=counts["g"],
+        nhev=counts["h"],
+        best_violation_x=best[2],
+        g=g,
     )
 
 
