@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .io_utils import atomic_path
+from .limit_report import limit_lines
 from .solvers import SolveResult
 
 __all__ = ["plot_convergence", "plot_motion", "plot_result"]
@@ -53,7 +54,12 @@ def plot_result(result: SolveResult, path: str | os.PathLike) -> Path:
         (axes[1, 0], traj.tau, f"joint torque [{_unit(p.robot, 2)}]"),
     ):
         for j, name in enumerate(names):
-            ax.plot(traj.t, y[:, j], label=name)
+            (line,) = ax.plot(traj.t, y[:, j], label=name)
+            kind = {0: "position", 1: "velocity", 2: "torque"}[[axes[0, 0], axes[0, 1], axes[1, 0]].index(ax)]
+            for jj, lo, hi in limit_lines(p, kind):
+                if jj == j:  # the limits, dashed, in the joint's colour
+                    ax.axhline(lo, color=line.get_color(), ls="--", lw=0.8, alpha=0.7)
+                    ax.axhline(hi, color=line.get_color(), ls="--", lw=0.8, alpha=0.7)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)

@@ -28,6 +28,7 @@ import numpy as np
 
 from .exceptions import MotionoptError
 from .io_utils import atomic_write_bytes, atomic_write_text
+from .limit_report import limits_report
 from .spec import NPZ_MAX_SAMPLES, NPZ_RATE
 
 __all__ = ["SCHEMA", "SCHEMA_VERSION", "npz_samples", "result_to_dict", "save_result", "trajectory_path"]
@@ -96,6 +97,7 @@ def result_to_dict(result, path: str | os.PathLike | None = None) -> dict:
         "tf": p.tf,
         "history": result.history,
         **_minima(result),
+        "limits": limits_report(result),
     }
 
 

@@ -33,6 +33,10 @@ def optimize(args) -> int:
         from ..resample import warm_start
 
         x0 = warm_start(load_result(args.init), problem, where=f"--init {args.init}")
+    if problem.constrained:  # a bound that shows no motion of this duration meets the limits: say so now
+        from ..solvers.constrained import check_feasible
+
+        check_feasible(problem, problem.limits)
     if not args.quiet:
         print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
         if options.starts > 1:

@@ -88,6 +88,8 @@ def problem_from_args(args):
         table["fixed_base"] = True
     if args.allow_outside_limits:
         table["allow_outside_limits"] = True
+    if getattr(args, "no_limits", False):
+        table["limits"] = False
     spec = ProblemSpec.from_dict(table, where=where)
     # the solver options are checked before anything is loaded or printed
     options = SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")

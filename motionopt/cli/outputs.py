@@ -86,11 +86,16 @@ def summary(result) -> str:
     if minima is not None:
         found = ", ".join(f"J = {m['fun']:.8g} ({m['count']}×)" for m in minima)
         text += f"\n  {len(minima)} distinct local minima from {result.starts} starts: {found or 'none converged'}"
+    from ..limit_report import summary_lines
+
+    lines = summary_lines(result)
+    if lines:
+        return text + "\n" + "\n".join(lines)
     excess, joint = result.problem.limit_violation(result.x)
     if excess > 0:
         text += (
             f"\n  note: the motion leaves the position limits of joint {joint!r} by {excess:.3g} "
-            "(limits are enforced at q0 and qf only)"
+            "(limits are enforced at q0 and qf only: this problem has limits = false / --no-limits)"
         )
     return text
 

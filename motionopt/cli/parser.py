@@ -37,6 +37,12 @@ def add_problem_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--lock", action="append", metavar="JOINT=VALUE", help="fix a joint (repeatable)")
     g.add_argument("--fixed-base", action="store_true", help="drop a floating root joint")
     g.add_argument("--allow-outside-limits", action="store_true", help="accept q0/qf outside the joint limits")
+    g.add_argument(
+        "--no-limits",
+        action="store_true",
+        help="the paper's unconstrained problem: no joint position/velocity/acceleration/torque limits "
+        "(default: the robot's limits, or the file's [limits])",
+    )
     g.add_argument("--hessian", choices=HESSIANS, help="Hessian for newton/hybrid (default exact)")
 
 

@@ -59,10 +59,10 @@ class _Evaluation:
         return self.torque.extra_dynamics(self.x) if self.torque.active else None
 
 
-def check_feasible(problem, limits: Limits) -> None:
+def check_feasible(problem, limits: Limits | None) -> None:
     """Raise :class:`InfeasibleError` (one line, with the shortest tf) if the velocity or
     acceleration limits cannot be met in ``problem.tf`` by any spline of this size."""
-    short = shortest_durations(problem, limits)
+    short = shortest_durations(problem, limits) if limits is not None else []
     if short:
         _, tf_min, why = max(short, key=lambda s: s[1])
         raise InfeasibleError(f"infeasible: {why}; use tf ≥ {tf_min * (1 + 1e-6):.4g} s (or raise the limit)")
@@ -164,7 +164,7 @@ def solve_limited(
         njev=totals[2],
         nhev=totals[3],
         method=method,
-        line_search="merit",
+        line_search=options.line_search,
         tol=tol,
         options=options,
         time=time.perf_counter() - t0,
