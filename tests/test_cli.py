@@ -100,6 +100,7 @@ def test_optimize_not_converged_exits_1():
         "1",
         "--max-iter",
         "2",
+        "--no-limits",  # the paper's unconstrained problem
         expect=1,
     )
     text = proc.stdout + proc.stderr

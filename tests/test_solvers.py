@@ -360,7 +360,7 @@ def test_iteration_and_evaluation_counts_with_the_exact_line_search(method):
 def talos_problem():
     from motionopt import load_problem
 
-    return load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+    return load_problem(ROOT / "robots" / "talos_arm_reach.toml", limits=False)  # the paper's problem
 
 
 @pytest.mark.parametrize("method", ["newton", "hybrid"])

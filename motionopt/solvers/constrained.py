@@ -19,7 +19,7 @@ from ..feasibility import DENSE_PER_SPAN, limit_use, shortest_durations
 from ..limits import KINDS, UNITS, Limits
 from ..spec import SolverOptions
 from .interior_point import interior_point
-from .result import INFEASIBLE, SolveResult, status_message
+from .result import INFEASIBLE, NOT_FINITE, SolveResult, status_message
 
 __all__ = ["InfeasibleError", "check_feasible", "solve_limited"]
 
@@ -139,6 +139,9 @@ def solve_limited(
     worst = _worst_violation(use, limits, dense_tol)
     if res.status == "interrupted":
         status, message = 4, "interrupted; the best iterate so far is returned"
+    elif res.status == "not_finite" and not res.nit:
+        status = NOT_FINITE
+        message = status_message(NOT_FINITE, quantity="J or its gradient", where="the initial guess")
     elif worst is not None:
         status = INFEASIBLE
         message = status_message(

@@ -160,6 +160,12 @@ def interior_point(
     counts["f"] += 1
     counts["g"] += 1
     grad = ev.gradient
+    if not (np.isfinite(ev.cost) and np.all(np.isfinite(grad))):
+        return IPMResult(x=x, z=np.zeros(0), y=np.zeros(0), converged=False, status="not_finite", nit=0,
+                         violation=np.inf, kkt=np.inf, history={"iteration": [0], "fun": [float(ev.cost)],
+                         "grad_norm": [np.inf], "step": [0.0], "time": [0.0], "method": [hessian],
+                         "hessian_modified": [False], "mu": [MU0], "violation": [np.inf]}, nfev=1, njev=1,
+                         best_violation_x=x)  # fmt: skip
     sf = min(1.0, 100.0 / max(np.max(np.abs(grad)), 1e-300))
     g = sysm.values(x, ev)
     p = g.size
