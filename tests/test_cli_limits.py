@@ -48,7 +48,8 @@ def test_no_limits_gives_the_unconstrained_problem(tmp_path):
 
 def test_limits_table_and_via_in_a_problem_file(tmp_path):
     f = tmp_path / "p.toml"
-    body = TALOS.read_text().split("[solver]")[0].replace('q0 = "neutral"', "q0 = [0.3, 0.0, -0.3, 0.0, 0.0, 0.0, -0.3]")
+    q0 = "q0 = [0.3, 0.0, -0.3, 0.0, 0.0, 0.0, -0.3]"
+    body = TALOS.read_text().split("[solver]")[0].replace('q0 = "neutral"', q0)
     f.write_text(  # q0 inside the range shrunk by scale (neutral is at three joints' limits)
         body
         + "\n[limits]\nscale = 0.9\nvelocity = { arm_left_7_joint = 1.0 }\n"
@@ -67,7 +68,7 @@ def test_limits_table_and_via_in_a_problem_file(tmp_path):
 @pytest.mark.parametrize(
     ("extra", "fragment"),
     [
-        ("\n[limits]\nvelocity = { arm_left_7 = 1.0 }\n", "unknown joint 'arm_left_7'; did you mean 'arm_left_7_joint'"),
+        ("\n[limits]\nvelocity = { arm_left_7 = 1.0 }\n", "unknown joint 'arm_left_7'; did you mean 'arm_left_7_j"),
         ("\n[limits]\nsacle = 0.9\n", "unknown field 'sacle'; did you mean 'scale'"),
         ("\n[limits]\ntorque = { arm_left_2_joint = -3 }\n", "torque.arm_left_2_joint must be positive"),
         ('\nlimits = "maybe"\n', "limits must be true, false"),

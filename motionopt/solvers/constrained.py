@@ -90,7 +90,7 @@ def solve_limited(
     largest use of a limit on the dense grid: joint, percent, time), ``active`` (the limits
     that bind: kind, joint, time), ``unlimited`` (per kind, the joints with no limit),
     ``check_times`` (the torque check times added by the dense check), ``refinements``.
-    Status 5 (not ``success``) if no motion within the limits was found: ``x`` is then the
+    Status 6 (not ``success``) if no motion within the limits was found: ``x`` is then the
     least-violating motion and ``message`` names the limit and the joint.
     """
     options = options or SolverOptions()

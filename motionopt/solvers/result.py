@@ -7,7 +7,7 @@
 | 2 | ``LINE_SEARCH_FAILED`` | the line search could not decrease J; the best iterate is returned |
 | 3 | ``NOT_FINITE`` | J, its gradient or the Hessian is not finite; stopped at the last finite iterate |
 | 4 | ``INTERRUPTED`` | Ctrl-C or SIGTERM; the best iterate so far is returned |
-| 5 | ``INFEASIBLE`` | no motion within the limits was found; the least-violating motion is returned |
+| 6 | ``INFEASIBLE`` | no motion within the limits was found; the least-violating motion is returned |
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ __all__ = [
     "status_message",
 ]
 
-CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE, INTERRUPTED, INFEASIBLE = 0, 1, 2, 3, 4, 5
+CONVERGED, MAX_ITER, LINE_SEARCH_FAILED, NOT_FINITE, INTERRUPTED, INFEASIBLE = 0, 1, 2, 3, 4, 6
+# (5 is motionopt.batch.FAILED: a problem of a batch that could not be solved at all)
 
 # status → message template (the fields are filled in by status_message)
 MESSAGES: dict[int, str] = {
