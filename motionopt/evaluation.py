@@ -53,7 +53,8 @@ class ProblemEvaluation:
             return np.inf
         tau = dyn.tau
         p = self.problem
-        return float(0.5 * np.einsum("k,ki,ki->", p.basis.node_weights, tau * p.weights, tau))
+        J = float(0.5 * np.einsum("k,ki,ki->", p.basis.node_weights, tau * p.weights, tau))
+        return J + p.smoothing.cost(self.v, self.a) if p.smoothing is not None else J
 
     @cached_property
     def gradient(self) -> np.ndarray:
@@ -67,6 +68,8 @@ class ProblemEvaluation:
         G = np.einsum("ki,kij->kj", self._lam(tau), dtau)  # (N, 3n): τᵀW ∂τ/∂(q, v, a)
         b = p.basis
         gP = b.B.T @ G[:, :n] + b.dB.T @ G[:, n : 2 * n] + b.ddB.T @ G[:, 2 * n :]
+        if p.smoothing is not None:
+            gP = gP + p.smoothing.gradient_points(self.v, self.a)
         return gP[p.free].ravel()
 
     @cached_property
@@ -104,4 +107,5 @@ class ProblemEvaluation:
         for s_idx in range(spans):
             H[s_idx * n : s_idx * n + w, s_idx * n : s_idx * n + w] += H_span[s_idx]
         idx = (p.free[:, None] * n + np.arange(n)).ravel()
-        return H[np.ix_(idx, idx)]
+        H = H[np.ix_(idx, idx)]
+        return H + p.smoothing.hessian if p.smoothing is not None else H

@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from . import pickling
-from .constraints import check_via
 from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
 from .limits import endpoint_limits, freeze, problem_limits
 from .robot import Robot, load_robot
+from .smoothing import Smoothing
 from .spec import (
     BOUNDARIES,
     CONTROL_POINTS,
@@ -32,12 +32,14 @@ from .spec import (
     HESSIANS,
     INITIAL,
     LIMIT_CHECK_SAMPLES,
+    LIMITS,
     QUADRATURE,
     SAMPLES,
     TF,
     ProblemSpec,
 )
 from .spline import SplineBasis
+from .via import check_via
 
 __all__ = ["MotionProblem", "ProblemEvaluation", "Trajectory"]
 
@@ -65,7 +67,7 @@ def _vector(name: str, value, n: int) -> np.ndarray:
             f"{name} must be a list of {n} numbers, got {list(value) if isinstance(value, tuple) else value!r}"
         ) from None
     if x.ndim == 0:
-        x = np.full(n, float(x)) if name == "weights" else x.reshape(1)
+        x = np.full(n, float(x)) if name.endswith("weights") else x.reshape(1)
     if x.ndim != 1:
         raise MotionoptError(f"{name} must be a flat list of {n} numbers, got an array of shape {x.shape}")
     if x.shape != (n,):
@@ -73,6 +75,16 @@ def _vector(name: str, value, n: int) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise MotionoptError(f"{name} contains NaN or infinite values: {x.tolist()}")
     return x
+
+
+def _weights(name: str, value, n: int) -> np.ndarray | None:
+    """An optional ``(nv,)`` non-negative weight vector (a number: the same for every joint)."""
+    if value is None:
+        return None
+    w = _vector(name, value, n)
+    if np.any(w < 0):
+        raise MotionoptError(f"{name} must be non-negative, got {w.tolist()}")
+    return w
 
 
 def _integer(name: str, value, minimum: int | None, maximum: int) -> int:
@@ -110,6 +122,8 @@ class MotionProblem:
         limits: ``"model"`` (default: the robot's position, velocity and torque limits, see
             :class:`motionopt.Limits`), ``None`` (the paper's unconstrained problem), a
             :class:`~motionopt.Limits`, or a ``[limits]`` table (overrides, ``scale``, kinds off).
+        velocity_weights, acceleration_weights: diagonals of W_v, W_a ``(nv,)`` ≥ 0 (default
+            none): adds ½ ∫ q̇ᵀ W_v q̇ + q̈ᵀ W_a q̈ dt to J (:mod:`motionopt.smoothing`).
         via: via points ``[(t, q), ...]`` [s, rad or m]: q a list of nv numbers (``None`` for a
             free joint) or a mapping joint name → value; the motion passes through them.
     """
@@ -129,8 +143,10 @@ class MotionProblem:
         initial=INITIAL,
         allow_outside_limits: bool = False,
         hessian: str = HESSIAN,
-        limits="model",
+        limits=LIMITS,
         via=None,
+        velocity_weights=None,
+        acceleration_weights=None,
     ) -> None:
         n = robot.nv
         self.robot = robot
@@ -145,6 +161,14 @@ class MotionProblem:
                         f"{name}[{j}] = {q[j]:.6g} is outside the limits [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] "
                         f"of joint {robot.joint_names[j]!r} (allow_outside_limits=True, or --allow-outside-limits, "
                         "accepts it)"
+                    )
+        if not allow_outside_limits:
+            for jname, value in robot.locked.items():
+                lo, hi = robot.locked_limits.get(jname, (-np.inf, np.inf))
+                if abs(lo) < 1e10 and abs(hi) < 1e10 and lo < hi and not lo - 1e-12 <= float(value) <= hi + 1e-12:
+                    raise MotionoptError(
+                        f"locked joint {jname!r} = {float(value):.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
+                        "(allow_outside_limits=True, or --allow-outside-limits, accepts it)"
                     )
         self.limits_option = freeze(limits)
         self.limits = endpoint_limits(problem_limits(robot, limits), self.q0, self.qf, allow_outside_limits)
@@ -189,6 +213,11 @@ class MotionProblem:
         self._P_fixed[self.m - fixed_each_end :] = self.qf
         self._initial = self._initial_points(initial)
         self.via = check_via(via, robot.joint_names, self.tf, self.limits)
+        self.velocity_weights = _weights("velocity_weights", velocity_weights, n)
+        self.acceleration_weights = _weights("acceleration_weights", acceleration_weights, n)
+        wv, wa = self.velocity_weights, self.acceleration_weights
+        both = [np.zeros(n) if w is None else w for w in (wv, wa)]
+        self.smoothing = None if wv is None and wa is None else Smoothing(self, *both)
         with np.errstate(all="ignore"):
             finite = all(np.all(np.isfinite(s)) for s in self._states(self.initial_guess()))
         if not finite:
@@ -339,6 +368,8 @@ class MotionProblem:
             hessian=spec.hessian,
             limits=spec.limits,
             via=spec.via,
+            velocity_weights=spec.velocity_weights,
+            acceleration_weights=spec.acceleration_weights,
         )
 
     def to_spec(self) -> ProblemSpec:
@@ -362,6 +393,10 @@ class MotionProblem:
             hessian=self.hessian_kind,
             limits=self.limits_option,
             via=self.via,
+            velocity_weights=None if self.velocity_weights is None else tuple(self.velocity_weights.tolist()),
+            acceleration_weights=(
+                None if self.acceleration_weights is None else tuple(self.acceleration_weights.tolist())
+            ),
         )
 
     def spec(self) -> dict:

@@ -196,6 +196,8 @@ class Robot:
         velocity_limit, effort_limit: ``(nv,)`` [rad/s or m/s], [N·m or N].
         recursion_model: the arrays of the dynamics recursions, built once from ``model``.
         locked: the joints fixed at load time, name → value [rad or m].
+        locked_limits: their position limits in the full model, name → (lower, upper) (±inf where
+            a revolute joint is continuous or the model has none), for the checks of a problem.
         fixed_base: whether a floating root joint was dropped at load time.
 
     A Robot pickles by its load arguments ``(source, locked, fixed_base)`` and gravity: unpickling
@@ -217,6 +219,7 @@ class Robot:
     recursion_model: RecursionModel
     locked: dict[str, float] = field(default_factory=dict)
     fixed_base: bool = False
+    locked_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def nv(self) -> int:
@@ -343,9 +346,15 @@ def load_robot(
             malformed, or a joint is not supported (the message names it).
     """
     model, visual, name, src = load_model(source, fixed_base=fixed_base)
+    limits = {}
     if lock:
+        joints = {j: model.joints[model.getJointId(j)] for j in lock if model.existJointName(j)}
+        q_idx = {j: jm.idx_q for j, jm in joints.items() if jm.nq == 1}  # continuous (cos, sin): no range
+        limits = {j: (float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])) for j, i in q_idx.items()}
         model, visual = lock_joints(model, visual, lock)
-    return _from_model(model, visual, name, src, dict(lock or {}), fixed_base)
+    robot = _from_model(model, visual, name, src, dict(lock or {}), fixed_base)
+    robot.locked_limits = limits
+    return robot
 
 
 def _from_model(model: pin.Model, visual, name: str, source: str, locked: dict, fixed_base: bool) -> Robot:

@@ -153,6 +153,8 @@ PROBLEM_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "hessian": ((str,), '"exact" or "gauss-newton"'),
     "limits": ((bool, dict, str), 'true ("model"), false, or a [limits] table'),
     "via": ((list, tuple), "a list of [[via]] tables with t [s] and q"),
+    "velocity_weights": ((list, tuple, int, float), "a list of nv non-negative numbers (W_v)"),
+    "acceleration_weights": ((list, tuple, int, float), "a list of nv non-negative numbers (W_a)"),
     "solver": ((dict,), "a table of solver options"),
 }
 REQUIRED = ("robot", "q0", "qf", "tf")
@@ -178,6 +180,8 @@ class ProblemSpec:
         hessian: ``"exact"`` (eq. 14) or ``"gauss-newton"`` (its first term).
         limits: ``"model"`` (the robot's limits), ``False`` (none: the paper's problem), or a
             ``[limits]`` table as sorted nested tuples (:func:`motionopt.limits.freeze`).
+        velocity_weights, acceleration_weights: diagonals of W_v, W_a (``None``: no such term) of
+            ½ ∫ q̇ᵀ W_v q̇ + q̈ᵀ W_a q̈ dt added to J.
         via: via points ``((t, q), ...)``; q a tuple of nv numbers (None: free) or of
             (joint, value) pairs.
         base_dir: the directory a relative ``robot`` path is relative to (a problem file's).
@@ -200,13 +204,15 @@ class ProblemSpec:
     hessian: str = HESSIAN
     limits: Any = LIMITS
     via: tuple = ()
+    velocity_weights: tuple[float, ...] | float | None = None
+    acceleration_weights: tuple[float, ...] | float | None = None
     base_dir: str | None = field(default=None, compare=False)
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         # lists as tuples (hashable, immutable); the element checks need the robot (from_spec)
         set_ = object.__setattr__
-        for name in ("q0", "qf", "weights", "initial"):
+        for name in ("q0", "qf", "weights", "initial", "velocity_weights", "acceleration_weights"):
             set_(self, name, _tuple(getattr(self, name)))
         lock = self.lock.items() if isinstance(self.lock, Mapping) else (self.lock or ())
         set_(self, "lock", tuple((k, v) for k, v in lock))
@@ -265,6 +271,10 @@ class ProblemSpec:
             out["fixed_base"] = True
         if not isinstance(self.initial, str):
             out["initial"] = [list(row) for row in self.initial]
+        for name in ("velocity_weights", "acceleration_weights"):
+            w = getattr(self, name)
+            if w is not None:
+                out[name] = w if isinstance(w, (int, float)) else list(w)
         out["limits"] = _thaw(self.limits) if isinstance(self.limits, tuple) else self.limits
         if self.via:
             out["via"] = [

@@ -169,3 +169,13 @@ def test_q0_outside_position_override_is_refused():
     r = load_robot("ur5")
     with pytest.raises(MotionoptError, match="outside the position limits"):
         MotionProblem(r, r.neutral(), r.neutral() + 0.1, limits={"position": {"elbow_joint": [0.5, 1.0]}})
+
+
+def test_locked_joint_outside_its_limits_is_refused_like_q0():
+    pa = load_robot("panda", lock={"panda_finger_joint1": 0.5, "panda_finger_joint2": 0.01})  # range [0, 0.04] m
+    q0 = np.array([0, -0.5, 0, -2.0, 0, 1.5, 0.5])
+    with pytest.raises(MotionoptError, match=r"locked joint 'panda_finger_joint1' = 0\.5 is outside its limits"):
+        MotionProblem(pa, q0, q0 + 0.1)
+    MotionProblem(pa, q0, q0 + 0.1, allow_outside_limits=True)
+    ok = load_robot("panda", lock={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    MotionProblem(ok, q0, q0 + 0.1)

@@ -18,10 +18,10 @@ from motionopt.constraints import (
     TorqueConstraints,
     derivative_matrix,
     lagrangian_hessian,
-    via_constraints,
 )
 from motionopt.dynamics import DynamicsEvaluation
 from motionopt.limits import Limits
+from motionopt.via import via_constraints
 
 RNG = np.random.default_rng(7)
 

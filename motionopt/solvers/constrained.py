@@ -13,11 +13,12 @@ from functools import cached_property
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..constraints import LinearConstraints, TorqueConstraints, via_constraints
+from ..constraints import LinearConstraints, TorqueConstraints
 from ..exceptions import MotionoptError
 from ..feasibility import DENSE_PER_SPAN, limit_use, shortest_durations
 from ..limits import KINDS, UNITS, Limits
 from ..spec import SolverOptions
+from ..via import via_constraints
 from .interior_point import interior_point
 from .result import INFEASIBLE, NOT_FINITE, SolveResult, status_message
 

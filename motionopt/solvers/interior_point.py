@@ -229,6 +229,8 @@ def interior_point(
                 b = problem.basis
                 wW = sf * b.node_weights[:, None] * problem.weights * np.ones_like(ev.dynamics.tau)
                 H = gauss_newton_term(problem, ev.dynamics, wW, b.span, b.local)
+                if problem.smoothing is not None:
+                    H = H + sf * problem.smoothing.hessian
                 counts["h"] += 1
                 bw = problem.hessian_bandwidth
             elif sub == "newton":
