@@ -36,7 +36,7 @@ from .exceptions import MotionoptError, did_you_mean
 from .spec import _limits_option as freeze
 from .spec import _thaw
 
-__all__ = ["HUGE", "KINDS", "UNITS", "Limits", "endpoint_limits", "freeze", "problem_limits"]
+__all__ = ["HUGE", "KINDS", "UNITS", "Limits", "check_locked", "endpoint_limits", "freeze", "problem_limits"]
 
 KINDS = ("position", "velocity", "acceleration", "torque")
 UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "torque": "N·m"}
@@ -316,3 +316,14 @@ def endpoint_limits(limits: Limits | None, q0: np.ndarray, qf: np.ndarray, allow
     lower, upper = limits.lower.copy(), limits.upper.copy()
     lower[out], upper[out] = -np.inf, np.inf
     return Limits(limits.joint_names, lower, upper, limits.velocity, limits.acceleration, limits.torque)
+
+
+def check_locked(robot) -> None:
+    """Refuse a joint locked at load time outside its position limits (like q0 outside them)."""
+    for name, value in robot.locked.items():
+        lo, hi = getattr(robot, "locked_limits", {}).get(name, (-np.inf, np.inf))
+        if abs(lo) < HUGE and abs(hi) < HUGE and lo < hi and not lo - 1e-12 <= float(value) <= hi + 1e-12:
+            raise MotionoptError(
+                f"locked joint {name!r} = {float(value):.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
+                "(allow_outside_limits=True, or --allow-outside-limits, accepts it)"
+            )

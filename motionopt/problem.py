@@ -21,9 +21,9 @@ from . import pickling
 from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
-from .limits import endpoint_limits, freeze, problem_limits
+from .limits import check_locked, endpoint_limits, freeze, problem_limits
 from .robot import Robot, load_robot
-from .smoothing import Smoothing
+from .smoothing import Smoothing, optional_weights
 from .spec import (
     BOUNDARIES,
     CONTROL_POINTS,
@@ -75,16 +75,6 @@ def _vector(name: str, value, n: int) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise MotionoptError(f"{name} contains NaN or infinite values: {x.tolist()}")
     return x
-
-
-def _weights(name: str, value, n: int) -> np.ndarray | None:
-    """An optional ``(nv,)`` non-negative weight vector (a number: the same for every joint)."""
-    if value is None:
-        return None
-    w = _vector(name, value, n)
-    if np.any(w < 0):
-        raise MotionoptError(f"{name} must be non-negative, got {w.tolist()}")
-    return w
 
 
 def _integer(name: str, value, minimum: int | None, maximum: int) -> int:
@@ -163,13 +153,7 @@ class MotionProblem:
                         "accepts it)"
                     )
         if not allow_outside_limits:
-            for jname, value in robot.locked.items():
-                lo, hi = robot.locked_limits.get(jname, (-np.inf, np.inf))
-                if abs(lo) < 1e10 and abs(hi) < 1e10 and lo < hi and not lo - 1e-12 <= float(value) <= hi + 1e-12:
-                    raise MotionoptError(
-                        f"locked joint {jname!r} = {float(value):.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
-                        "(allow_outside_limits=True, or --allow-outside-limits, accepts it)"
-                    )
+            check_locked(robot)
         self.limits_option = freeze(limits)
         self.limits = endpoint_limits(problem_limits(robot, limits), self.q0, self.qf, allow_outside_limits)
         try:
@@ -213,8 +197,8 @@ class MotionProblem:
         self._P_fixed[self.m - fixed_each_end :] = self.qf
         self._initial = self._initial_points(initial)
         self.via = check_via(via, robot.joint_names, self.tf, self.limits)
-        self.velocity_weights = _weights("velocity_weights", velocity_weights, n)
-        self.acceleration_weights = _weights("acceleration_weights", acceleration_weights, n)
+        self.velocity_weights = optional_weights("velocity_weights", velocity_weights, n, _vector)
+        self.acceleration_weights = optional_weights("acceleration_weights", acceleration_weights, n, _vector)
         wv, wa = self.velocity_weights, self.acceleration_weights
         both = [np.zeros(n) if w is None else w for w in (wv, wa)]
         self.smoothing = None if wv is None and wa is None else Smoothing(self, *both)
@@ -394,9 +378,7 @@ class MotionProblem:
             limits=self.limits_option,
             via=self.via,
             velocity_weights=None if self.velocity_weights is None else tuple(self.velocity_weights.tolist()),
-            acceleration_weights=(
-                None if self.acceleration_weights is None else tuple(self.acceleration_weights.tolist())
-            ),
+            acceleration_weights=None if self.acceleration_weights is None else tuple(self.acceleration_weights),
         )
 
     def spec(self) -> dict:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Smoothing"]
+__all__ = ["Smoothing", "optional_weights"]
 
 
 @dataclass(eq=False)
@@ -56,3 +56,16 @@ class Smoothing:
         b = self.problem.basis
         w = b.node_weights[:, None]
         return b.dB.T @ (w * self.velocity * v) + b.ddB.T @ (w * self.acceleration * a)
+
+
+def optional_weights(name: str, value, n: int, vector) -> np.ndarray | None:
+    """An optional ``(nv,)`` non-negative weight vector (a number: the same for every joint);
+    ``vector`` is the problem's checker of an nv-vector (shape, finiteness)."""
+    if value is None:
+        return None
+    w = vector(name, value, n)
+    if np.any(w < 0):
+        from .exceptions import MotionoptError
+
+        raise MotionoptError(f"{name} must be non-negative, got {w.tolist()}")
+    return w
