@@ -287,10 +287,10 @@ GRIPPER_LIMITS = (-1.0471975511965976, 0.0)  # gripper_left_joint in talos_arm's
 
 
 def test_limit_note_when_the_motion_leaves_a_position_limit(tmp_path):
-    """robots/talos_arm_reach.toml: the optimum swings gripper_left_joint ≈ 2.8 rad past its limits (README);
+    """robots/talos_arm_reach.toml with --no-limits: the optimum swings gripper_left_joint ≈ 2.8 rad past its limits;
     the summary says so, with the joint and the excursion measured on the motion."""
     out = tmp_path / "t.json"
-    proc = run("optimize", "robots/talos_arm_reach.toml", "--quiet", "-o", out)
+    proc = run("optimize", "robots/talos_arm_reach.toml", "--no-limits", "--quiet", "-o", out)  # the paper's problem
     m = re.search(r"note: the motion leaves the position limits of joint '(\w+)' by ([0-9.eE+-]+)", proc.stdout)
     assert m, proc.stdout
     assert m.group(1) == "gripper_left_joint"
