@@ -18,6 +18,7 @@ from .dynamics import (
     rnea_second_order_derivatives,
 )
 from .exceptions import MotionoptError
+from .limits import Limits
 from .problem import MotionProblem, Trajectory
 from .problem_file import load_problem
 from .replay import replay
@@ -30,6 +31,7 @@ from .study import compare
 __version__ = "0.1.0"
 
 __all__ = [
+    "Limits",
     "MotionProblem",
     "MotionoptError",
     "ProblemSpec",

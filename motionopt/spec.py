@@ -275,7 +275,8 @@ class ProblemSpec:
             w = getattr(self, name)
             if w is not None:
                 out[name] = w if isinstance(w, (int, float)) else list(w)
-        out["limits"] = _thaw(self.limits) if isinstance(self.limits, tuple) else self.limits
+        if self.limits != LIMITS:  # the robot's limits are the default
+            out["limits"] = _thaw(self.limits) if isinstance(self.limits, tuple) else self.limits
         if self.via:
             out["via"] = [
                 {"t": t, "q": _thaw(q) if q and isinstance(q[0], tuple) else [v for v in q]} for t, q in self.via

@@ -34,7 +34,7 @@ def test_talos_file_is_solved_within_its_limits_and_reported(tmp_path):
     assert rep["use"]["position"]["joint"] == "arm_left_2_joint"
     assert rep["use"]["velocity"]["percent"] == pytest.approx(100.0, abs=1e-3)
     assert rep["unlimited"]["acceleration"] == doc["robot"]["joint_names"]
-    assert doc["problem"]["limits"] == "model"
+    assert "limits" not in doc["problem"]  # the default: the robot's limits
     assert doc["fun"] <= 11.8774
     back = load_result(out)
     assert back.problem.constrained and back.fun == doc["fun"]

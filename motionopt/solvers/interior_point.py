@@ -28,6 +28,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from ..constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
+from ..spec import DEFAULT_MAX_ITER, METHOD, SWITCH_RATIO, TOL
 
 __all__ = ["IPMResult", "interior_point"]
 
@@ -130,10 +131,10 @@ def interior_point(
     evaluate,
     x0: np.ndarray,
     *,
-    tol: float = 1e-2,
-    max_iter: int = 200,
-    hessian: str = "newton",
-    switch_ratio: float = 1e-2,
+    tol: float = TOL,
+    max_iter: int = DEFAULT_MAX_ITER[METHOD],
+    hessian: str = METHOD,
+    switch_ratio: float = SWITCH_RATIO,
     callback=None,
     gap_tol: float | None = None,
     feas_tol: float = 1e-9,
