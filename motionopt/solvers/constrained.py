@@ -98,6 +98,8 @@ def solve_limited(
     method, tol, switch_ratio = options.method, options.tol, options.switch_ratio
     if method == "trust-region":  # the interior-point steps use the exact Hessian and their own merit
         method = "newton"
+    if getattr(options, "stop", "absolute") == "relative":  # ‖KKT‖ ≤ rtol·|J|, J at the start
+        tol = options.rtol * max(1.0, abs(float(problem.cost(problem.initial_guess() if x0 is None else x0))))
     limits = problem.limits if problem.limits is not None else Limits.none(problem.robot.joint_names)
     t0 = time.perf_counter()
     lin, trouble = LinearConstraints.from_limits(problem, limits)
