@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from .exceptions import MotionoptError, did_you_mean
-from .spec import _limits_option as freeze
-from .spec import _thaw
+from .spec_tables import _limits_option as freeze
+from .spec_tables import _thaw
 
 __all__ = ["HUGE", "KINDS", "UNITS", "Limits", "check_locked", "endpoint_limits", "freeze", "problem_limits"]
 

@@ -19,13 +19,13 @@ from types import SimpleNamespace
 from typing import Any
 
 from .exceptions import MotionoptError, did_you_mean
+from .spec_tables import LIMITS, TABLE_FIELDS, LimitFields, limit_fields  # noqa: F401 (LIMITS: a default, re-exported)
 from .stopping import StoppingRule
 
 __all__ = [
     "BOUNDARIES",
     "DEFAULT_MAX_ITER",
     "HESSIANS",
-    "LIMITS",
     "LINE_SEARCHES",
     "METHODS",
     "NPZ_RATE",
@@ -52,7 +52,6 @@ BOUNDARY = "rest"
 QUADRATURE = 10  # Gauss–Legendre nodes per knot span
 INITIAL = "linear"
 HESSIAN = "exact"
-LIMITS = "model"  # the robot's position, velocity and torque limits (motionopt.limits); False: none
 
 # ---- defaults of a solve ---------------------------------------------------------------
 METHOD = "trust-region"  # trust-region Newton (docs/BENCHMARKS.md: fewer iterations, lower minima)
@@ -151,17 +150,14 @@ PROBLEM_FIELDS: dict[str, tuple[tuple[type, ...], str]] = {
     "fixed_base": ((bool,), "true or false"),
     "allow_outside_limits": ((bool,), "true or false"),
     "hessian": ((str,), '"exact" or "gauss-newton"'),
-    "limits": ((bool, dict, str), 'true ("model"), false, or a [limits] table'),
-    "via": ((list, tuple), "a list of [[via]] tables with t [s] and q"),
-    "velocity_weights": ((list, tuple, int, float), "a list of nv non-negative numbers (W_v)"),
-    "acceleration_weights": ((list, tuple, int, float), "a list of nv non-negative numbers (W_a)"),
+    **TABLE_FIELDS,
     "solver": ((dict,), "a table of solver options"),
 }
 REQUIRED = ("robot", "q0", "qf", "tf")
 
 
 @dataclass(frozen=True)
-class ProblemSpec:
+class ProblemSpec(LimitFields):
     """Everything a problem file holds, as immutable plain data.
 
     Attributes:
@@ -178,12 +174,7 @@ class ProblemSpec:
         fixed_base: drop a floating root joint.
         allow_outside_limits: accept q0 / qf outside the joint limits.
         hessian: ``"exact"`` (eq. 14) or ``"gauss-newton"`` (its first term).
-        limits: ``"model"`` (the robot's limits), ``False`` (none: the paper's problem), or a
-            ``[limits]`` table as sorted nested tuples (:func:`motionopt.limits.freeze`).
-        velocity_weights, acceleration_weights: diagonals of W_v, W_a (``None``: no such term) of
-            ½ ∫ q̇ᵀ W_v q̇ + q̈ᵀ W_a q̈ dt added to J.
-        via: via points ``((t, q), ...)``; q a tuple of nv numbers (None: free) or of
-            (joint, value) pairs.
+        limits, via, velocity_weights, acceleration_weights: see :mod:`motionopt.spec_tables`.
         base_dir: the directory a relative ``robot`` path is relative to (a problem file's).
         source: where the spec was read from (for messages); not part of :meth:`to_dict`.
     """
@@ -202,10 +193,6 @@ class ProblemSpec:
     fixed_base: bool = False
     allow_outside_limits: bool = False
     hessian: str = HESSIAN
-    limits: Any = LIMITS
-    via: tuple = ()
-    velocity_weights: tuple[float, ...] | float | None = None
-    acceleration_weights: tuple[float, ...] | float | None = None
     base_dir: str | None = field(default=None, compare=False)
     source: str | None = field(default=None, compare=False)
 
@@ -216,8 +203,7 @@ class ProblemSpec:
             set_(self, name, _tuple(getattr(self, name)))
         lock = self.lock.items() if isinstance(self.lock, Mapping) else (self.lock or ())
         set_(self, "lock", tuple((k, v) for k, v in lock))
-        set_(self, "limits", _limits_option(self.limits))
-        set_(self, "via", _via_option(self.via))
+        LimitFields.normalize(self)
 
     @classmethod
     def from_dict(
@@ -271,63 +257,8 @@ class ProblemSpec:
             out["fixed_base"] = True
         if not isinstance(self.initial, str):
             out["initial"] = [list(row) for row in self.initial]
-        for name in ("velocity_weights", "acceleration_weights"):
-            w = getattr(self, name)
-            if w is not None:
-                out[name] = w if isinstance(w, (int, float)) else list(w)
-        if self.limits != LIMITS:  # the robot's limits are the default
-            out["limits"] = _thaw(self.limits) if isinstance(self.limits, tuple) else self.limits
-        if self.via:
-            out["via"] = [
-                {"t": t, "q": _thaw(q) if q and isinstance(q[0], tuple) else [v for v in q]} for t, q in self.via
-            ]
+        out.update(limit_fields(self))
         return out
-
-
-def _freeze(v: Any) -> Any:
-    """Tables as sorted tuples of (key, value) pairs, lists as tuples (hashable, immutable)."""
-    if isinstance(v, Mapping):
-        return tuple(sorted((str(k), _freeze(x)) for k, x in v.items()))
-    if isinstance(v, (list, tuple)):
-        return tuple(_freeze(x) for x in v)
-    return v
-
-
-def _thaw(v: Any) -> Any:
-    if isinstance(v, tuple) and v and all(isinstance(x, tuple) and len(x) == 2 and isinstance(x[0], str) for x in v):
-        return {k: _thaw(x) for k, x in v}
-    if isinstance(v, tuple):
-        return [_thaw(x) for x in v]
-    return v
-
-
-def _limits_option(v: Any) -> Any:
-    if v is None or v is False:
-        return False
-    if v is True or v == LIMITS:
-        return LIMITS
-    if isinstance(v, str):
-        raise MotionoptError(f'limits must be true, false, "model" or a [limits] table, got {v!r}')
-    if hasattr(v, "to_dict") and not isinstance(v, Mapping):  # a motionopt.Limits
-        v = v.to_dict()
-    return _freeze(v)
-
-
-def _via_option(v: Any) -> tuple:
-    out = []
-    for e, entry in enumerate(v or ()):
-        if isinstance(entry, Mapping):
-            unknown = [k for k in entry if k not in ("t", "q")]
-            if unknown:
-                hint = did_you_mean(str(unknown[0]), ("t", "q"))
-                raise MotionoptError(f"via[{e}]: unknown field {unknown[0]!r}{hint}")
-            if "t" not in entry or "q" not in entry:
-                raise MotionoptError(f"via[{e}]: needs both t [s] and q (a list of nv numbers, or joint = value)")
-            entry = (entry["t"], entry["q"])
-        if not isinstance(entry, (list, tuple)) or len(entry) != 2:
-            raise MotionoptError(f"via[{e}] must be a table with t and q, got {entry!r}")
-        out.append((entry[0], _freeze(entry[1])))
-    return tuple(out)
 
 
 # =========================================================================== SolverOptions
