@@ -99,7 +99,8 @@ def solve_limited(
     if method == "trust-region":  # the interior-point steps use the exact Hessian and their own merit
         method = "newton"
     if getattr(options, "stop", "absolute") == "relative":  # ‖KKT‖ ≤ rtol·|J|, J at the start
-        tol = options.rtol * max(1.0, abs(float(problem.cost(problem.initial_guess() if x0 is None else x0))))
+        J0 = float(problem.cost(problem.initial_guess() if x0 is None else x0))
+        tol = options.rtol * max(1.0, abs(J0)) if np.isfinite(J0) else tol
     limits = problem.limits if problem.limits is not None else Limits.none(problem.robot.joint_names)
     t0 = time.perf_counter()
     lin, trouble = LinearConstraints.from_limits(problem, limits)
