@@ -32,6 +32,7 @@ def _scaled_arm(tmp_dir: str, s: float):
 
 
 def _lift_on(robot, **kw):
+    kw.setdefault("limits", None)  # the paper's unconstrained lifting problem
     return MotionProblem(robot, [np.pi / 2, 0.0], [0.0, 0.0], tf=1.0, control_points=9, **kw)
 
 
@@ -63,7 +64,7 @@ def test_default_solve_of_the_lifting_problem_finds_the_lower_minimum():
 
 
 def test_matches_scipy_trust_exact_on_seven_joints():
-    p = load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+    p = load_problem(ROOT / "robots" / "talos_arm_reach.toml", limits=False)  # the paper's problem
     r = solve(p, rtol=1e-9)
     ref = _scipy_trust_exact(p)
     assert r.success
