@@ -14,6 +14,7 @@ import os
 import signal
 import traceback
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -88,10 +89,12 @@ def init_worker(ignore_sigint: bool = True) -> None:
     _WORKER_READY = True
 
 
+@lru_cache(maxsize=16)
 def _load(source: str, lock: tuple[tuple[str, float], ...], fixed_base: bool):
-    from ..pickling import load_robot_memoized  # one memo per process, shared with unpickled robots
+    """Each robot once per process (``load_robot_memoized`` only looks robots up by gravity too)."""
+    from ..robot import load_robot_memoized
 
-    return load_robot_memoized(source, lock, fixed_base)
+    return load_robot_memoized(source, dict(lock), fixed_base)
 
 
 def robot_key(spec: dict[str, Any]) -> tuple[str, tuple[tuple[str, float], ...], bool]:
