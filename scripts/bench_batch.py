@@ -76,7 +76,9 @@ def main() -> int:
     runs: dict[str, list[float]] = {"pool 1 worker": [], "pool 2 workers": [], "dask 2 workers": [],
                                     "pool 2 workers, warm start": []}  # fmt: skip
     warm = None
+    loads = []
     for _ in range(args.repeats):
+        loads.append(os.getloadavg()[0])
         t, res = _timed(lambda: motionopt.solve_many(tables, workers=1, **options))
         assert _identical(res, serial)
         runs["pool 1 worker"].append(t)
@@ -93,14 +95,17 @@ def main() -> int:
         client.close()
         cluster.close()
     med = {k: statistics.median(v) for k, v in runs.items() if v}
-    print(f"load average after: {os.getloadavg()}")
-    print("\n| run | median wall time [s] | all runs [s] |\n|---|---|---|")
+    best = {k: min(v) for k, v in runs.items() if v}
+    print(f"load average after: {os.getloadavg()}; per repeat (1-min): {', '.join(f'{x:.1f}' for x in loads)}")
+    print("\n| run | median wall time [s] | best [s] | all runs [s] |\n|---|---|---|---|")
     for k, v in runs.items():
         if v:
-            print(f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
-    print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x")
+            print(f"| {k} | {med[k]:.2f} | {best[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
+    print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x (medians), "
+          f"{best['pool 1 worker'] / best['pool 2 workers']:.2f}x (best runs)")
     if "dask 2 workers" in med:
-        print(f"dask 2 workers / pool 2 workers: {med['dask 2 workers'] / med['pool 2 workers']:.2f}x")
+        print(f"dask 2 workers / pool 2 workers: {med['dask 2 workers'] / med['pool 2 workers']:.2f}x (medians), "
+              f"{best['dask 2 workers'] / best['pool 2 workers']:.2f}x (best runs)")
     print("results of every pool and dask run identical (bit for bit) to the serial solves: yes")
     cold_it = np.array([r.nit for r in serial], dtype=float)
     warm_it = np.array([r.nit for r in warm], dtype=float)
