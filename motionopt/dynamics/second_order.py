@@ -62,7 +62,7 @@ def second_order_pass(model: RecursionModel, fw: Forward, fd: First, v: np.ndarr
         d2V.append(W)
         d2A.append(Z)
         # ∂²(I V̇ − ad*_V I V) = I ∂²V̇ − ad*_{∂²V} I V − ad*_V I ∂²V − ad*_{∂_i V} I ∂_j V − ad*_{∂_j V} I ∂_i V
-        # (second-order backward, ∂²F_k/∂p_i∂p_j, lines 6–8)
+        # (second-order backward, ∂²F_k/∂p_i∂p_j: the I ∂²V̇ term of line 5, lines 6–7)
         dV = fd.dV[k].reshape(N, 2 * K, 6)
         IdV = dV @ IT
         cross = (force_cross_matrix(dV) @ IdV[:, None].swapaxes(-1, -2)).swapaxes(-1, -2)  # [i, j] = ∂_iV ×* I∂_jV
@@ -82,7 +82,8 @@ def second_order_pass(model: RecursionModel, fw: Forward, fd: First, v: np.ndarr
         parent = model.parents[k]
         if parent >= 0:
             # Ad*_{f⁻¹}[∂²F + ∂q_i ad*_{−S} ∂_j F + ∂q_j ad*_{−S} ∂_i F + ∂q_i ∂q_j (ad*_{−S})² F]
-            # (second-order backward, ∂²F_k/∂p_i∂p_j, lines 2–5, sent from child k to its parent)
+            # (second-order backward, ∂²F_k/∂p_i∂p_j, lines 2–4 and the Ad* ∂²F term of line 5, sent from
+            # child k to its parent)
             dF = fd.dF[k]
             Sx = ops.Sx[k]
             Y = d2F
@@ -132,7 +133,7 @@ def contraction_pass(model: RecursionModel, fw: Forward, fd: First, v: np.ndarra
         dpsi.append(dp)
         d2psi.append(d2p)
         # ψ·∂²b = (I ψ)·∂²V̇ + (Bv ψ)·∂²V − (I ∂_j V)·(∂_i V × ψ) − (I ∂_i V)·(∂_j V × ψ)
-        # (ψ-weighted second-order backward, ∂²F_k/∂p_i∂p_j, lines 6–8; eq. 8, 10)
+        # (ψ-weighted second-order backward, ∂²F_k/∂p_i∂p_j: the I ∂²V̇ term of line 5, lines 6–7; eq. 8, 10)
         Ipsi = p_k @ IT
         Bpsi = (fw.Bv[k] @ p_k[:, :, None])[:, :, 0]
         h = (Z.reshape(N, -1, 6) @ Ipsi[:, :, None]).reshape(N, 3, K, 2, K)
