@@ -285,9 +285,10 @@ def test_json_records_the_non_default_values(unusual):
     assert doc["robot"]["joint_names"] == TALOS_UNLOCKED
 
 
-@pytest.mark.parametrize("tf", [1.37, 2.5])
+@pytest.mark.parametrize("tf", [1.37, 2.5, 0.5, 0.123])
 def test_npz_is_sampled_at_100_hz_with_joint_names(tmp_path, tf, unusual):
-    """tf ≠ 1: round(100·tf) + 1 samples, 0.01 s apart, from 0 to tf; the joint names of the (locked) robot."""
+    """tf ≠ 1: round(100·tf) + 1 samples (0.5 s: 51, not the 101 of a 200 Hz minimum), from 0 to tf; the joint
+    names of the (locked) robot."""
     r, path, _ = unusual
     if tf != r.problem.tf:
         from motionopt import MotionProblem
@@ -302,7 +303,12 @@ def test_npz_is_sampled_at_100_hz_with_joint_names(tmp_path, tf, unusual):
         taus = z["tau"]
     assert t.shape == (round(100 * tf) + 1,)
     assert t[0] == 0.0 and t[-1] == pytest.approx(tf, abs=1e-12)
-    np.testing.assert_allclose(np.diff(t), 0.01, rtol=0, atol=1e-12)
+    # evenly spaced from 0 to tf: exactly 0.01 s apart where 100·tf is a whole number, else the nearest spacing
+    # to 0.01 s that ends at tf (0.123 s: 13 samples 0.01025 s apart)
+    n = round(100 * tf)
+    np.testing.assert_allclose(np.diff(t), tf / n, rtol=0, atol=1e-12)
+    if abs(100 * tf - n) < 1e-9:
+        np.testing.assert_allclose(np.diff(t), 0.01, rtol=0, atol=1e-12)
     assert qs.shape == taus.shape == (t.size, 6)
     assert names.tolist() == TALOS_UNLOCKED
     np.testing.assert_allclose(qs[0], r.problem.q0, atol=1e-12)
