@@ -222,3 +222,11 @@ def test_a_nan_trial_point_is_never_accepted(kind):
 def test_unknown_kind_is_refused():
     with pytest.raises(ValueError, match="unknown line search"):
         run("armijo", rosenbrock, rosenbrock_grad, [0.0, 0.0], [1.0, 0.0])
+
+
+def test_default_curvature_constant_is_0_9():
+    # called as the quasi-Newton and Newton methods call it, without c2: the documented c2 = 0.9 holds
+    f, g = CURVATURE_TRAP
+    x, d = np.zeros(1), np.ones(1)
+    res = search("wolfe", f, g, x, d, f(x), g(x), 1.0)
+    assert_strong_wolfe(f, g, x, d, res, 0.9)
