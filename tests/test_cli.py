@@ -324,15 +324,7 @@ def test_replay_html_writes_a_page_and_exits_0(optimized, tmp_path):
     assert str(page) in proc.stdout
 
 
-@pytest.mark.parametrize("content", [None, "{ not json", '{"schema": "something-else"}'])
-def test_replay_of_a_bad_result_exits_2(tmp_path, content):
-    bad = tmp_path / "bad.json"
-    if content is not None:
-        bad.write_text(content)
-    proc = run("replay", bad, "--html", tmp_path / "never.html", expect=2)
-    err = proc.stderr.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("motionopt: error:") and str(bad) in err[0], proc.stderr
-    assert not (tmp_path / "never.html").exists()
+# (a bad result file given to `replay`: test_results.py, the result_*[replay] cases)
 
 
 def test_check_of_an_unknown_robot_exits_2_with_a_suggestion():

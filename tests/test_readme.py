@@ -5,7 +5,7 @@
   first block's sampled trajectory);
 - the problem-file block is robots/two_link_lift.toml, field for field;
 - every option of the "Command line" synopsis is an option of that subcommand (its --help);
-- the quick start's `motionopt compare ... --html` runs (steepest descent capped at 100 iterations
+- the quick start's `motionopt compare ... --html` runs (steepest descent capped at 20 iterations
   instead of 1000, to keep the suite fast) and writes what the README says it writes;
 - the study table of the lifting problem is the one the solver tests pin.
 """
@@ -144,7 +144,7 @@ def test_quick_start_compare_runs(tmp_path):
     m = re.search(r"motionopt (compare robots/two_link_lift\.toml --html)", quick)
     assert m, quick
     shutil.copytree(ROOT / "robots", tmp_path / "robots")
-    proc = run_motionopt(*m.group(1).split(), "--steepest-max-iter", "100", "--quiet", cwd=tmp_path)
+    proc = run_motionopt(*m.group(1).split(), "--steepest-max-iter", "20", "--quiet", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "out"
     # README: "out/replay.html ... out/table.md, out/figure1_convergence.png and out/figure2_motion.png"

@@ -82,8 +82,17 @@ def test_export_csv_samples_every_joint(tmp_path):
     path = export_csv(result, tmp_path / "m.csv", rate=500)
     lines = path.read_text(encoding="utf-8").splitlines()
     header = lines[0].split(",")
-    assert header == ["t [s]", "q[shoulder] [rad]", "q[elbow] [rad]", "qd[shoulder] [rad/s]", "qd[elbow] [rad/s]",
-                      "qdd[shoulder] [rad/s²]", "qdd[elbow] [rad/s²]", "tau[shoulder] [N·m]", "tau[elbow] [N·m]"]
+    assert header == [
+        "t [s]",
+        "q[shoulder] [rad]",
+        "q[elbow] [rad]",
+        "qd[shoulder] [rad/s]",
+        "qd[elbow] [rad/s]",
+        "qdd[shoulder] [rad/s²]",
+        "qdd[elbow] [rad/s²]",
+        "tau[shoulder] [N·m]",
+        "tau[elbow] [N·m]",
+    ]
     data = np.loadtxt(path, delimiter=",", skiprows=1)
     assert data.shape == (451, 9)  # 0.9 s at 500 Hz, both ends
     np.testing.assert_allclose(np.diff(data[:, 0]), 1 / 500, rtol=1e-9)
