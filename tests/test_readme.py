@@ -4,7 +4,7 @@
   block uses q, v, a and λ = Wτ, which the prose defines as time samples: they are taken from the
   first block's sampled trajectory);
 - the problem-file block is robots/two_link_lift.toml, field for field;
-- every option of the "Command line" synopsis is an option of that subcommand (its --help);
+- every option of a command-line synopsis is an option of that subcommand (its --help);
 - the quick start's `motionopt compare ... --html` runs (steepest descent capped at 20 iterations
   instead of 1000, to keep the suite fast) and writes what the README says it writes;
 - the study table of the lifting problem is the one the solver tests pin.
@@ -33,7 +33,19 @@ README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
 def blocks(lang: str) -> list[str]:
-    return re.findall(rf"^```{lang}\n(.*?)^```", README, flags=re.S | re.M)
+    """The README's fenced blocks of a language ("" for plain ``` blocks), in order."""
+    out, current, kind = [], None, None
+    for line in README.splitlines(keepends=True):
+        if line.startswith("```"):
+            if current is None:
+                current, kind = [], line[3:].strip()
+            else:
+                if kind == lang:
+                    out.append("".join(current))
+                current = None
+        elif current is not None:
+            current.append(line)
+    return out
 
 
 def section(title: str) -> str:
@@ -113,26 +125,31 @@ def test_problem_file_block_is_the_shipped_lifting_problem():
     assert documented == shipped
 
 
-def _synopsis() -> dict[str, set[str]]:
-    (text,) = [b for b in re.findall(r"^```\n(.*?)^```", section("Command line"), flags=re.S | re.M)]
+def _synopses() -> dict[str, set[str]]:
+    """Subcommand → the options the README's synopsis blocks (plain ``` blocks, lines `motionopt SUB ...`
+    and their continuation lines) list for it."""
     options: dict[str, set[str]] = {}
-    sub = None
-    for line in text.splitlines():
-        m = re.match(r"motionopt (\w+)", line)
-        if m:
-            sub = m.group(1)
-        code = line.split("#")[0]
-        options.setdefault(sub, set()).update(re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", code))
+    for text in blocks(""):
+        sub = None
+        for line in text.splitlines():
+            m = re.match(r"motionopt (\w+)", line)
+            if m:
+                sub = m.group(1)
+            elif not line.startswith(" "):
+                sub = None
+            if sub is not None:
+                code = line.split("#")[0]
+                options.setdefault(sub, set()).update(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", code))
     return options
 
 
-def test_command_line_synopsis_matches_each_subcommands_help(capsys):
+def test_command_line_synopses_match_each_subcommands_help(capsys):
     from motionopt.cli import main
 
-    options = _synopsis()
-    assert set(options) == {"optimize", "compare", "check", "replay", "robots"}
+    options = _synopses()
+    assert set(options) >= {"optimize", "compare", "check", "replay", "robots"}
     for sub, opts in options.items():
-        assert main([sub, "--help"]) == 0
+        assert main([sub, "--help"]) == 0, f"README shows `motionopt {sub}`, which is not a subcommand"
         help_text = capsys.readouterr().out
         assert help_text.startswith(f"usage: motionopt {sub}")
         missing = [o for o in opts if o not in help_text]
