@@ -294,7 +294,7 @@ def test_npz_is_sampled_at_100_hz_with_joint_names(tmp_path, tf, unusual):
         from motionopt import MotionProblem
 
         p = r.problem
-        q = MotionProblem(p.robot, p.q0, p.qf, tf=tf, control_points=7, degree=4, boundary="position")
+        q = MotionProblem(p.robot, p.q0, p.qf, tf=tf, control_points=7, degree=4, boundary="position", limits=None)
         r = solve(q, "newton", max_iter=1)
         path = tmp_path / "r.json"
         r.save(path)
