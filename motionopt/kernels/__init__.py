@@ -1,0 +1,94 @@
+"""Compiled (numba) recursion kernels on a :class:`motionopt.robot.RecursionModel`.
+
+Batched over samples (``(N, nv)`` inputs, time samples first), serial per-sample loops,
+world-frame formulation (see :mod:`motionopt.kernels._core`). The numpy recursions of
+:mod:`motionopt.dynamics` are the readable reference these are tested against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cache import ensure_compiled
+
+__all__ = [
+    "contraction",
+    "ensure_compiled",
+    "first_derivatives",
+    "model_arrays",
+    "rnea",
+    "second_derivatives",
+    "vjp",
+]
+
+
+def model_arrays(model, gravity: np.ndarray | None = None) -> tuple:
+    """The kernels' model arguments from a RecursionModel (``gravity`` overrides ``model.gravity``).
+
+    Returns ``(parents, joint_type, axis, placement_rotation, placement_translation, mass,
+    mc_loc, Io_loc, armature, gravity)`` where ``mc_loc = m·lever`` and ``Io_loc`` is the
+    rotational inertia about the joint origin, both in the joint frame.
+    """
+    m = np.ascontiguousarray(model.mass, dtype=float)
+    lever = np.asarray(model.lever, dtype=float)
+    Ic = np.asarray(model.rotational_inertia, dtype=float)
+    ll = np.einsum("ki,ki->k", lever, lever)
+    Io_loc = Ic + m[:, None, None] * (ll[:, None, None] * np.eye(3) - lever[:, :, None] * lever[:, None, :])
+    g = model.gravity if gravity is None else gravity
+    return (
+        np.ascontiguousarray(model.parents, dtype=np.int64),
+        np.ascontiguousarray(model.joint_type, dtype=np.int64),
+        np.ascontiguousarray(model.axis, dtype=float),
+        np.ascontiguousarray(model.placement_rotation, dtype=float),
+        np.ascontiguousarray(model.placement_translation, dtype=float),
+        m,
+        np.ascontiguousarray(m[:, None] * lever),
+        np.ascontiguousarray(Io_loc),
+        np.ascontiguousarray(model.armature, dtype=float),
+        np.ascontiguousarray(g, dtype=float).reshape(6),
+    )
+
+
+def _states(*xs: np.ndarray) -> list[np.ndarray]:
+    return [np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in xs]
+
+
+def rnea(model, q, v, a, gravity=None) -> np.ndarray:
+    """τ ``(N, nv)`` for ``q, v, a (N, nv)`` [rad, rad/s, rad/s² or m, m/s, m/s²]."""
+    ensure_compiled()
+    from .first_order import rnea_kernel
+
+    return rnea_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+
+
+def first_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau (N, nv), dtau (N, nv, 3 nv))``, ``dtau[s, i, j] = ∂τ_i/∂p_j``, p = (q, q̇, q̈)."""
+    ensure_compiled()
+    from .first_order import first_order_kernel
+
+    return first_order_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+
+
+def vjp(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(tau (N, nv), g (N, 3 nv))`` with ``g[s] = λ_sᵀ ∂τ/∂(q, q̇, q̈)`` (reverse mode, O(nv))."""
+    ensure_compiled()
+    from .reverse import vjp_kernel
+
+    return vjp_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+
+
+def contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:
+    """Σ_i λ_i ∂²τ_i as ``(qq, vv, qv, aq)``, each ``(N, nv, nv)``; ``qv[s, j, l]`` is
+    ∂²/∂q_j∂q̇_l, ``aq[s, j, l]`` is ∂²/∂q̈_j∂q_l."""
+    ensure_compiled()
+    from .second_order import contraction_kernel
+
+    return contraction_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+
+
+def second_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, ...]:
+    """The full tensors ``(qq, vv, qv, aq)``, each ``(N, nv, nv, nv)``, ``[s, i, j, l] = ∂²τ_i/∂x_j∂y_l``."""
+    ensure_compiled()
+    from .second_order import second_order_kernel
+
+    return second_order_kernel(*model_arrays(model, gravity), *_states(q, v, a))

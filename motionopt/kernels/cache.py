@@ -1,0 +1,5 @@
+"""Placeholder: compile-cache handling (filled in below)."""
+
+
+def ensure_compiled() -> None:
+    return None
