@@ -23,10 +23,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+# Per-sample helpers allocate nothing: compiled without reference counting, so that a call
+# (on row views of the workspace) costs no atomic increments (measured 2x per call).
+noalloc = njit(cache=True, _nrt=False)
+
 # --------------------------------------------------------------------------- 3- and 6-vectors
 
 
-@njit(cache=True, inline="always")
+@noalloc
 def cross3_add(a, b, out, scale):
     """out += scale · (a × b), 3-vectors."""
     out[0] += scale * (a[1] * b[2] - a[2] * b[1])
@@ -34,7 +38,7 @@ def cross3_add(a, b, out, scale):
     out[2] += scale * (a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always")
+@noalloc
 def motion_cross(x, y, out):
     """out = x × y (ad_x y) for twists (linear, angular)."""
     xl0, xl1, xl2, xw0, xw1, xw2 = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -47,7 +51,7 @@ def motion_cross(x, y, out):
     out[5] = xw0 * yw1 - xw1 * yw0
 
 
-@njit(cache=True, inline="always")
+@noalloc
 def force_cross(x, f, out):
     """out = x ×* f (= −ad_xᵀ f) for a twist x and a wrench f (linear, angular)."""
     xl0, xl1, xl2, xw0, xw1, xw2 = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -65,7 +69,7 @@ def dot6(x, y):
     return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3] + x[4] * y[4] + x[5] * y[5]
 
 
-@njit(cache=True, inline="always")
+@noalloc
 def inertia_apply(m, mc, Io, u, out):
     """out = I u for the inertia (m, mc, Io) and twist u; ``m = 0`` applies a variation D."""
     ul0, ul1, ul2, uw0, uw1, uw2 = u[0], u[1], u[2], u[3], u[4], u[5]
@@ -78,7 +82,7 @@ def inertia_apply(m, mc, Io, u, out):
     out[5] = c0 * ul1 - c1 * ul0 + Io[2, 0] * uw0 + Io[2, 1] * uw1 + Io[2, 2] * uw2
 
 
-@njit(cache=True, inline="always")
+@noalloc
 def variation(m, mc, Io, x, dmc, dIo):
     """(dmc, dIo) = the parameters of D(x) = X*(x) I − I X(x) for the inertia (m, mc, Io)."""
     xl0, xl1, xl2, w0, w1, w2 = x[0], x[1], x[2], x[3], x[4], x[5]
@@ -102,7 +106,7 @@ def variation(m, mc, Io, x, dmc, dIo):
 # --------------------------------------------------------------------------- forward pass
 
 
-@njit(cache=True)
+@noalloc
 def forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a,
             R, t, S, V, A, mc, Io, h, f, tmp, Rl):
     """World-frame forward pass of one sample.
@@ -191,7 +195,7 @@ def forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a
             f[k, i] += tmp[i]
 
 
-@njit(cache=True)
+@noalloc
 def subtree_sums(parents, mass, V, mc, Io, h, f, F, H, Ym, Ymc, YIo, Dmc, DIo):
     """Backward pass of one sample: subtree sums over k ⪰ j of the net wrenches (F), the
     momenta (H), the inertias (Ym, Ymc, YIo) and their variations along V_k (Dmc, DIo).
@@ -227,7 +231,7 @@ def subtree_sums(parents, mass, V, mc, Io, h, f, F, H, Ym, Ymc, YIo, Dmc, DIo):
                 DIo[p, i, j] += DIo[k, i, j]
 
 
-@njit(cache=True)
+@noalloc
 def joint_columns(parents, gravity, S, V, A, dVdq, dAdq):
     """dVdq_j = V_λ × S_j and dAdq_j = A_λ × S_j + V_λ × dVdq_j (V_λ = 0, A_λ = −g at the base).
 

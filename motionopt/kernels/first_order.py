@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, subtree_sums
+from ._core import noalloc, dot6, force_cross, forward, inertia_apply, joint_columns, subtree_sums
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def workspace(n):
     """Scratch arrays of one sample for ``n`` joints."""
     R = np.empty((n, 3, 3))
@@ -60,7 +60,7 @@ def rnea_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gr
     return tau
 
 
-@njit(cache=True)
+@noalloc
 def geometry(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, ws, columns):
     """Forward pass, subtree sums and (if ``columns``) the columns DFq, DFv, DFa and
     rowB = Bcrbᵀ S of one sample, into the workspace ``ws``."""

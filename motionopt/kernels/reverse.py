@@ -18,11 +18,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, motion_cross
+from ._core import noalloc, dot6, force_cross, forward, inertia_apply, joint_columns, motion_cross
 from .first_order import workspace
 
 
-@njit(cache=True)
+@noalloc
 def psi_sums(parents, mass, S, V, mc, Io, h, lam, psi, P, Q, tmp):
     """ψ_k, then the subtree sums P_j = Σ I_k ψ_k and Q_j = Σ Bkᵀ ψ_k of one sample."""
     n = S.shape[0]
@@ -47,7 +47,7 @@ def psi_sums(parents, mass, S, V, mc, Io, h, lam, psi, P, Q, tmp):
                 Q[p, i] += Q[k, i]
 
 
-@njit(cache=True)
+@noalloc
 def _sample(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam, weights, c,
             ws, psi, P, Q, tau, g):
     """τ (row ``tau``) and g = λᵀ∂τ/∂(q, q̇, q̈) (row ``g``) of one sample; if ``weights`` is

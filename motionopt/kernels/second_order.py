@@ -28,18 +28,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import dot6, force_cross, inertia_apply, motion_cross, variation
+from ._core import noalloc, dot6, force_cross, inertia_apply, motion_cross, variation
 from .first_order import geometry, workspace
 from .reverse import psi_sums
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lam_workspace(n):
     """Scratch arrays of the λ-dependent part: psi, P, Q, w, DPq, DQq, DQv rows; Emc, EIo."""
     return np.zeros((7, n, 6)), np.empty((n, 3)), np.empty((n, 3, 3))
 
 
-@njit(cache=True)
+@noalloc
 def _contract(parents, mass, lam, ws, lws, qq, vv, qv, aq):
     """Σ_i λ_i ∂²τ_i of one sample into ``qq, vv, qv, aq (n, n)`` (overwritten), from the
     geometry already in ``ws`` (:func:`motionopt.kernels.first_order.geometry`)."""
