@@ -14,11 +14,13 @@ from .cache import ensure_compiled
 __all__ = [
     "contraction",
     "ensure_compiled",
+    "first_and_contraction",
     "first_derivatives",
     "model_arrays",
     "rnea",
     "second_derivatives",
     "vjp",
+    "weighted_vjp",
 ]
 
 
@@ -75,6 +77,25 @@ def vjp(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, np.ndarray]:
     from .reverse import vjp_kernel
 
     return vjp_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+
+
+def weighted_vjp(model, q, v, a, weights, node_weights, gravity=None) -> tuple[np.ndarray, ...]:
+    """``(tau, lam, g)``: τ, λ_s = node_weights_s · weights ⊙ τ_s and g_s = λ_sᵀ ∂τ/∂(q, q̇, q̈),
+    ``(N, nv), (N, nv), (N, 3 nv)``, in one pass (J and ∇J of the paper's eq. 13)."""
+    ensure_compiled()
+    from .reverse import weighted_vjp_kernel
+
+    w = np.ascontiguousarray(weights, dtype=float).reshape(-1)
+    c = np.ascontiguousarray(node_weights, dtype=float).reshape(-1)
+    return weighted_vjp_kernel(*model_arrays(model, gravity), *_states(q, v, a), w, c)
+
+
+def first_and_contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:
+    """``(dtau (N, nv, 3 nv), qq, vv, qv, aq)``: first derivatives and the λ-contraction in one pass."""
+    ensure_compiled()
+    from .second_order import first_and_contraction_kernel
+
+    return first_and_contraction_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
 
 
 def contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:

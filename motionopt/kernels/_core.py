@@ -107,8 +107,7 @@ def variation(m, mc, Io, x, dmc, dIo):
 
 
 @noalloc
-def forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a,
-            R, t, S, V, A, mc, Io, h, f, tmp, Rl):
+def forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, R, t, S, V, A, mc, Io, h, f, tmp, Rl):
     """World-frame forward pass of one sample.
 
     Inputs: the model arrays (``mc_loc = m·lever``, ``Io_loc`` the rotational inertia
@@ -179,8 +178,9 @@ def forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a
             for j in range(3):
                 acc = 0.0
                 for r in range(3):
-                    acc += R[k, i, r] * (Io_loc[k, r, 0] * R[k, j, 0] + Io_loc[k, r, 1] * R[k, j, 1]
-                                         + Io_loc[k, r, 2] * R[k, j, 2])
+                    acc += R[k, i, r] * (
+                        Io_loc[k, r, 0] * R[k, j, 0] + Io_loc[k, r, 1] * R[k, j, 1] + Io_loc[k, r, 2] * R[k, j, 2]
+                    )
                 Io[k, i, j] = acc - t[k, i] * t[k, j] * m - t[k, i] * mc[k, j] - mc[k, i] * t[k, j]
         tt = t[k, 0] * t[k, 0] + t[k, 1] * t[k, 1] + t[k, 2] * t[k, 2]
         tm = t[k, 0] * mc[k, 0] + t[k, 1] * mc[k, 1] + t[k, 2] * mc[k, 2]

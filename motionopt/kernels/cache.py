@@ -1,5 +1,100 @@
-"""Placeholder: compile-cache handling (filled in below)."""
+"""Compile once, then load: the kernels' on-disk cache and the one-line compile notice.
+
+numba compiles the kernels on their first use and caches the machine code
+(``@njit(cache=True)``). The cache lives beside the sources (``__pycache__``) when the
+installation is writable; otherwise numba falls back to the user's cache directory
+(``~/.cache/numba`` or ``$XDG_CACHE_HOME/numba`` on Linux); ``NUMBA_CACHE_DIR``, when
+set, overrides both. A read-only installation therefore works and compiles once per user.
+
+:func:`ensure_compiled` loads or compiles every kernel for the one signature the
+wrappers use (C-contiguous float64 / int64 arrays), printing one line on stderr when it
+has to compile.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["COMPILE_SECONDS", "cache_is_warm", "ensure_compiled", "kernels", "status"]
+
+COMPILE_SECONDS = 20  # cold compile of all kernels, measured on 2 cores (docs/BENCHMARKS.md)
+_state = {"ready": False, "compiled": False, "seconds": 0.0}
 
 
-def ensure_compiled() -> None:
-    return None
+def kernels() -> list:
+    """The compiled entry points (numba dispatchers), in the order :func:`ensure_compiled` builds them."""
+    from .first_order import first_order_kernel, rnea_kernel
+    from .reverse import vjp_kernel, weighted_vjp_kernel
+    from .second_order import contraction_kernel, first_and_contraction_kernel, second_order_kernel
+
+    return [
+        rnea_kernel,
+        first_order_kernel,
+        vjp_kernel,
+        weighted_vjp_kernel,
+        contraction_kernel,
+        first_and_contraction_kernel,
+        second_order_kernel,
+    ]
+
+
+def cache_is_warm() -> bool:
+    """Whether every kernel has a valid cache entry (same sources, same numba) on disk."""
+    try:
+        for k in kernels():
+            index = k._cache._cache_file._load_index()  # {} when missing or stale
+            if not index:
+                return False
+        return True
+    except Exception:  # private numba API changed: assume a compile is needed
+        return False
+
+
+def _dummy_model() -> tuple:
+    """Model arrays of one revolute joint, for compiling the kernels' signature."""
+    one = np.ones(1)
+    return (
+        np.full(1, -1, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        np.array([[0.0, 0.0, 1.0]]),
+        np.eye(3)[None].copy(),
+        np.zeros((1, 3)),
+        one.copy(),
+        np.zeros((1, 3)),
+        np.eye(3)[None].copy(),
+        np.zeros(1),
+        np.zeros(6),
+    )
+
+
+def ensure_compiled(quiet: bool = False) -> None:
+    """Load (or compile, saying so once on stderr) every kernel; cheap after the first call."""
+    if _state["ready"]:
+        return
+    warm = cache_is_warm()
+    if not warm and not quiet:
+        print(
+            f"motionopt: compiling dynamics kernels (once, ~{COMPILE_SECONDS} s)…",
+            file=sys.stderr,
+            flush=True,
+        )
+    t0 = time.perf_counter()
+    m = _dummy_model()
+    x = np.zeros((1, 1))
+    rnea, first, vjp, wvjp, contraction, first_contraction, second = kernels()
+    rnea(*m, x, x, x)
+    first(*m, x, x, x)
+    vjp(*m, x, x, x, x)
+    wvjp(*m, x, x, x, np.ones(1), np.ones(1))
+    contraction(*m, x, x, x, x)
+    first_contraction(*m, x, x, x, x)
+    second(*m, x, x, x)
+    _state.update(ready=True, compiled=not warm, seconds=time.perf_counter() - t0)
+
+
+def status() -> dict:
+    """``{"ready", "compiled" (this process compiled rather than loaded), "seconds"}``."""
+    return dict(_state)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import noalloc, dot6, force_cross, forward, inertia_apply, joint_columns, subtree_sums
+from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, noalloc, subtree_sums
 
 
 @njit(cache=True, inline="always")
@@ -43,11 +43,34 @@ def rnea_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gr
     """τ ``(N, n)`` for ``q, v, a (N, n)``: world-frame RNEA, τ_k = S_k·F_k + armature_k q̈_k."""
     N, n = q.shape
     tau = np.empty((N, n))
-    R, t, v6, mc, Io, Ym, Ymc, YIo, Dmc, DIo, tmp, Rl = workspace(n)
+    R, t, v6, mc, Io, _Ym, _Ymc, _YIo, _Dmc, _DIo, tmp, Rl = workspace(n)
     S, V, A, h, f, F = v6[0], v6[1], v6[2], v6[3], v6[4], v6[5]
     for s in range(N):
-        forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q[s], v[s], a[s],
-                R, t, S, V, A, mc, Io, h, f, tmp[0], Rl)
+        forward(
+            parents,
+            jtype,
+            axis,
+            Rp,
+            tp,
+            mass,
+            mc_loc,
+            Io_loc,
+            gravity,
+            q[s],
+            v[s],
+            a[s],
+            R,
+            t,
+            S,
+            V,
+            A,
+            mc,
+            Io,
+            h,
+            f,
+            tmp[0],
+            Rl,
+        )
         for k in range(n):
             for i in range(6):
                 F[k, i] = f[k, i]
@@ -68,8 +91,9 @@ def geometry(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, 
     S, V, A, h, f, F, H = v6[0], v6[1], v6[2], v6[3], v6[4], v6[5], v6[6]
     dVdq, dAdq, DFq, DFv, DFa, rowB = v6[7], v6[8], v6[9], v6[10], v6[11], v6[12]
     n = q.shape[0]
-    forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, R, t, S, V, A, mc, Io, h, f,
-            tmp[0], Rl)
+    forward(
+        parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, R, t, S, V, A, mc, Io, h, f, tmp[0], Rl
+    )
     subtree_sums(parents, mass, V, mc, Io, h, f, F, H, Ym, Ymc, YIo, Dmc, DIo)
     joint_columns(parents, gravity, S, V, A, dVdq, dAdq)
     if not columns:

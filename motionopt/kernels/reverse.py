@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import noalloc, dot6, force_cross, forward, inertia_apply, joint_columns, motion_cross
+from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, motion_cross, noalloc
 from .first_order import workspace
 
 
@@ -48,15 +48,38 @@ def psi_sums(parents, mass, S, V, mc, Io, h, lam, psi, P, Q, tmp):
 
 
 @noalloc
-def _sample(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam, weights, c,
-            ws, psi, P, Q, tau, g):
+def _sample(
+    parents,
+    jtype,
+    axis,
+    Rp,
+    tp,
+    mass,
+    mc_loc,
+    Io_loc,
+    armature,
+    gravity,
+    q,
+    v,
+    a,
+    lam,
+    weights,
+    c,
+    ws,
+    psi,
+    P,
+    Q,
+    tau,
+    g,
+):
     """τ (row ``tau``) and g = λᵀ∂τ/∂(q, q̇, q̈) (row ``g``) of one sample; if ``weights`` is
     non-empty, λ = c · weights · τ is formed here (and written back into ``lam``)."""
-    R, t, v6, mc, Io, Ym, Ymc, YIo, Dmc, DIo, tmp, Rl = ws
+    R, t, v6, mc, Io, _Ym, _Ymc, _YIo, _Dmc, _DIo, tmp, Rl = ws
     S, V, A, h, f, F, dVdq, dAdq = v6[0], v6[1], v6[2], v6[3], v6[4], v6[5], v6[7], v6[8]
     n = q.shape[0]
-    forward(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, R, t, S, V, A, mc, Io, h, f,
-            tmp[0], Rl)
+    forward(
+        parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, a, R, t, S, V, A, mc, Io, h, f, tmp[0], Rl
+    )
     for k in range(n):
         for i in range(6):
             F[k, i] = f[k, i]
@@ -94,14 +117,37 @@ def vjp_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gra
     psi, P, Q = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     none = np.empty(0)
     for s in range(N):
-        _sample(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q[s], v[s], a[s], lam[s],
-                none, 1.0, ws, psi, P, Q, tau[s], g[s])
+        _sample(
+            parents,
+            jtype,
+            axis,
+            Rp,
+            tp,
+            mass,
+            mc_loc,
+            Io_loc,
+            armature,
+            gravity,
+            q[s],
+            v[s],
+            a[s],
+            lam[s],
+            none,
+            1.0,
+            ws,
+            psi,
+            P,
+            Q,
+            tau[s],
+            g[s],
+        )
     return tau, g
 
 
 @njit(cache=True)
-def weighted_vjp_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, weights,
-                        node_weights):
+def weighted_vjp_kernel(
+    parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, weights, node_weights
+):
     """τ, λ = node_weights_s · weights · τ_s and g = λᵀ∂τ/∂(q, q̇, q̈) in one pass:
     ``(tau (N, n), lam (N, n), g (N, 3n))`` — J and ∇J of eq. (13) need nothing else."""
     N, n = q.shape
@@ -111,6 +157,28 @@ def weighted_vjp_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, arma
     ws = workspace(n)
     psi, P, Q = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     for s in range(N):
-        _sample(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q[s], v[s], a[s], lam[s],
-                weights, node_weights[s], ws, psi, P, Q, tau[s], g[s])
+        _sample(
+            parents,
+            jtype,
+            axis,
+            Rp,
+            tp,
+            mass,
+            mc_loc,
+            Io_loc,
+            armature,
+            gravity,
+            q[s],
+            v[s],
+            a[s],
+            lam[s],
+            weights,
+            node_weights[s],
+            ws,
+            psi,
+            P,
+            Q,
+            tau[s],
+            g[s],
+        )
     return tau, lam, g

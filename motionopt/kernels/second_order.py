@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._core import noalloc, dot6, force_cross, inertia_apply, motion_cross, variation
+from ._core import dot6, force_cross, inertia_apply, motion_cross, noalloc, variation
 from .first_order import geometry, workspace
 from .reverse import psi_sums
 
@@ -43,7 +43,7 @@ def lam_workspace(n):
 def _contract(parents, mass, lam, ws, lws, qq, vv, qv, aq):
     """Σ_i λ_i ∂²τ_i of one sample into ``qq, vv, qv, aq (n, n)`` (overwritten), from the
     geometry already in ``ws`` (:func:`motionopt.kernels.first_order.geometry`)."""
-    R, t, v6, mc, Io, Ym, Ymc, YIo, Dmc, DIo, tmp, Rl = ws
+    _R, _t, v6, mc, Io, Ym, Ymc, YIo, Dmc, DIo, tmp, _Rl = ws
     S, V, h, H = v6[0], v6[1], v6[3], v6[6]
     dVdq, dAdq, DFq, DFv, DFa = v6[7], v6[8], v6[9], v6[10], v6[11]
     l6, Emc, EIo = lws
@@ -121,8 +121,7 @@ def contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armat
 
 
 @njit(cache=True)
-def first_and_contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a,
-                                 lam):
+def first_and_contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam):
     """∂τ/∂(q, q̇, q̈) ``(N, n, 3n)`` and the contraction blocks in one pass over the samples."""
     N, n = q.shape
     d = np.zeros((N, n, 3 * n))
