@@ -44,30 +44,11 @@ NAMES = list(ROBOTS)
 TOL = 1e-10
 
 
-def recursion_model(robot) -> types.SimpleNamespace:
-    """The RecursionModel arrays (see INTERFACES.md) built from the current Robot."""
-    ins = robot.inertias
-    return types.SimpleNamespace(
-        nv=robot.nv,
-        parents=np.asarray(robot.parents, dtype=np.int64),
-        joint_type=np.where(robot.revolute, 0, 1).astype(np.int64),
-        axis=np.ascontiguousarray(robot.axis, dtype=float),
-        placement_rotation=robot.placement_rotation,
-        placement_translation=robot.placement_translation,
-        spatial_inertia=robot.inertia_matrix,
-        mass=np.array([I.mass for I in ins]),
-        lever=np.array([I.lever for I in ins]).reshape(-1, 3),
-        rotational_inertia=np.array([I.inertia for I in ins]).reshape(-1, 3, 3),
-        armature=robot.armature,
-        gravity=robot.gravity.vector.copy(),
-    )
-
-
 @cache
 def loaded(name: str):
     source, lock = ROBOTS[name]
     robot = load_robot(source, lock=lock)
-    return robot, recursion_model(robot)
+    return robot, robot.recursion_model
 
 
 @pytest.fixture(scope="module", params=NAMES)
@@ -81,9 +62,10 @@ def case(request):
 def test_robot_set_covers_trees_prismatic_and_armature() -> None:
     """The cases above really contain what they are meant to exercise."""
     panda, _ = loaded("panda")
-    assert (~panda.revolute).sum() == 2 and len(set(panda.parents.tolist())) < panda.nv
+    parents = panda.recursion_model.parents
+    assert (~panda.revolute).sum() == 2 and len(set(parents.tolist())) < panda.nv
     assert loaded("panda_locked")[0].nv == panda.nv - 2
-    assert np.any(loaded("talos_arm")[0].armature > 0)
+    assert np.any(loaded("talos_arm")[1].armature > 0)
 
 
 def test_rnea(case) -> None:
@@ -166,12 +148,10 @@ def test_full_second_order(case) -> None:
 def test_base_acceleration_with_angular_part(name: str) -> None:
     """gravity = any spatial motion; Pinocchio's derivatives refuse an angular part, so the
     reference mounts the robot on an accelerating free-flyer (test_dynamics.PinRef)."""
-    source, lock = ROBOTS[name]
-    robot = load_robot(source, lock=lock)  # a fresh load: its model is mutated
     rng = np.random.default_rng(20 + NAMES.index(name))
     g = pin.Motion(rng.normal(0.0, 10.0, 3), rng.normal(0.0, 5.0, 3))
-    robot.model.gravity = g
-    model = recursion_model(robot)
+    robot = loaded(name)[0].with_gravity(g)
+    model = robot.recursion_model
     q, v, a = make_states(robot, seed=30, N=3)
     lam = rng.normal(0.0, 10.0, q.shape)
     emulated = PinRef(robot, base_acc=-g.vector)
@@ -182,9 +162,9 @@ def test_base_acceleration_with_angular_part(name: str) -> None:
     for x, y in zip(K.contraction(model, q, v, a, lam), (c.qq, c.vv, c.qv, c.aq), strict=True):
         assert rel_err(x, y) < TOL
     # the override argument gives the same as the model's own gravity, and gravity matters
-    model.gravity = np.zeros(6)
-    assert rel_err(K.rnea(model, q, v, a, gravity=g.vector), K.rnea(recursion_model(robot), q, v, a)) < TOL
-    assert rel_err(K.rnea(model, q, v, a), PinRef(robot).rnea_batch(q, v, a)) > 1e-3
+    plain = loaded(name)[0].recursion_model
+    assert rel_err(K.rnea(plain, q, v, a, gravity=g.vector), K.rnea(model, q, v, a)) < TOL
+    assert rel_err(K.rnea(plain, q, v, a), PinRef(robot).rnea_batch(q, v, a)) > 1e-3
 
 
 def test_many_samples_and_one_sample() -> None:
