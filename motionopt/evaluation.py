@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import kernels
 from .dynamics import DynamicsEvaluation
 
 if TYPE_CHECKING:
@@ -63,9 +64,8 @@ class ProblemEvaluation:
         dyn = self.dynamics
         if dyn is None:
             return np.full(p.size, np.nan)
-        tau, dtau = dyn.tau, dyn.dtau
         n = p.nv
-        G = np.einsum("ki,kij->kj", self._lam(tau), dtau)  # (N, 3n): τᵀW ∂τ/∂(q, v, a)
+        G = dyn.vjp(self._lam(dyn.tau))  # (N, 3n): τᵀW ∂τ/∂(q, v, a), reverse mode with numba
         b = p.basis
         gP = b.B.T @ G[:, :n] + b.dB.T @ G[:, n : 2 * n] + b.ddB.T @ G[:, 2 * n :]
         if p.smoothing is not None:
@@ -84,13 +84,19 @@ class ProblemEvaluation:
         b = p.basis
         spans, Q = b.spans, b.quadrature
         beta = b.local  # (3, N, d+1): B, Ḃ, B̈ on the active control points
+        exact = p.hessian_kind == "exact"
+        s = dyn.contraction(self._lam(dyn.tau)) if exact else None  # with numba, computes ∂τ in the same pass
+        if dyn.backend == "numba":  # the same assembly, compiled
+            blocks = (s.qq, s.vv, s.qv, s.aq) if exact else None
+            H = kernels.banded_hessian(dyn.dtau, b.local, b.node_weights, p.weights, blocks, p.m, Q)
+            idx = (p.free[:, None] * n + np.arange(n)).ravel()
+            return H[np.ix_(idx, idx)]
         # ∂τ/∂P on the active points: T[k, i, c, j] = Σ_x ∂τ_i/∂x_j β_x[k, c]
         dx = dyn.dtau.reshape(-1, n, 3, n)
         T = np.einsum("kixj,xkc->kicj", dx, beta).reshape(spans, Q * n, (d + 1) * n)
         TW = T * (b.node_weights.reshape(spans, Q, 1) * p.weights).reshape(spans, Q * n, 1)
         H_span = np.swapaxes(TW, 1, 2) @ T  # first term of eq. (14), (spans, (d+1)n, (d+1)n)
-        if p.hessian_kind == "exact":
-            s = dyn.contraction(self._lam(dyn.tau))
+        if exact:
             z = np.zeros_like(s.qq)
             # Σ_i λ_i ∂²τ_i/∂x∂y for x, y ∈ (q, v, a); blocks [x][y][k, j, l]
             blocks = np.array(

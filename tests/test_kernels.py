@@ -24,10 +24,11 @@ import pinocchio as pin
 import pytest
 from test_dynamics import TOL_FD, TOL_FD_EXACT, PinRef, fd_second_batch, make_states, rel_err
 
+from motionopt import MotionoptError, load_robot, solve
 from motionopt import dynamics as ref
 from motionopt import kernels as K  # noqa: N812
-from motionopt import load_robot
 from motionopt.kernels import cache as kcache
+from motionopt.problem_file import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = {
@@ -248,3 +249,79 @@ def test_read_only_installation_caches_in_the_user_cache_dir() -> None:
         for p in [site, *site.rglob("*")]:
             p.chmod(0o755)
         shutil.rmtree(top, ignore_errors=True)
+
+
+# ------------------------------------------------------------------ the backend in dynamics and solves
+
+
+@pytest.mark.parametrize("name", ["talos_arm", "panda"])
+def test_dynamics_backends_agree(name: str) -> None:
+    robot, _ = loaded(name)
+    q, v, a = make_states(robot, seed=40, N=4)
+    lam = np.random.default_rng(5).normal(0.0, 10.0, q.shape)
+    fast = {"backend": "numba"}
+    slow = {"backend": "numpy"}
+    assert rel_err(ref.rnea(robot, q, v, a, **fast), ref.rnea(robot, q, v, a, **slow)) < TOL
+    for x, y in zip(ref.rnea_derivatives(robot, q, v, a, **fast), ref.rnea_derivatives(robot, q, v, a, **slow)):
+        assert rel_err(x, y) < TOL
+    full_fast = ref.rnea_second_order_derivatives(robot, q, v, a, **fast)
+    for x, y in zip(full_fast, ref.rnea_second_order_derivatives(robot, q, v, a, **slow), strict=True):
+        assert rel_err(x, y) < TOL
+    c1 = ref.rnea_second_order_contraction(robot, q, v, a, lam, **fast)
+    c0 = ref.rnea_second_order_contraction(robot, q, v, a, lam, **slow)
+    for k in ("qq", "vv", "qv", "aq"):
+        assert rel_err(getattr(c1, k), getattr(c0, k)) < TOL
+    e1, e0 = ref.DynamicsEvaluation(robot, q, v, a, **fast), ref.DynamicsEvaluation(robot, q, v, a, **slow)
+    assert rel_err(e1.vjp(lam), e0.vjp(lam)) < TOL
+    assert rel_err(e1.vjp(lam), np.einsum("ki,kij->kj", lam, e0.dtau)) < TOL
+    # single sample keeps its shape
+    assert ref.rnea(robot, q[0], v[0], a[0], **fast).shape == (robot.nv,)
+
+
+def test_backend_choice() -> None:
+    assert ref.default_backend() == "numba"
+    with pytest.raises(MotionoptError, match="backend must be one of numba, numpy, got 'fortran'"):
+        ref.rnea(loaded("ur5")[0], np.zeros(6), np.zeros(6), np.zeros(6), backend="fortran")
+    previous = ref.set_default_backend("numpy")
+    try:
+        assert ref.DynamicsEvaluation(loaded("ur5")[0], np.zeros(6), np.zeros(6), np.zeros(6)).backend == "numpy"
+    finally:
+        ref.set_default_backend(previous)
+
+
+@pytest.mark.parametrize("hessian", ["exact", "gauss-newton"])
+def test_problem_derivatives_agree_between_backends(hessian: str) -> None:
+    problem = load_problem(ROOT / "robots" / "talos_arm_reach.toml", hessian=hessian)
+    x = problem.initial_guess() + np.random.default_rng(6).normal(0.0, 0.05, problem.size)
+    out = {}
+    for backend in ref.BACKENDS:
+        previous = ref.set_default_backend(backend)
+        try:
+            e = problem.evaluate(x)
+            out[backend] = (e.cost, e.gradient, e.hessian)
+        finally:
+            ref.set_default_backend(previous)
+    (J1, g1, H1), (J0, g0, H0) = out["numba"], out["numpy"]
+    assert abs(J1 - J0) <= TOL * abs(J0)
+    assert np.abs(g1 - g0).max() <= TOL * np.abs(g0).max()
+    assert np.abs(H1 - H0).max() <= TOL * np.abs(H0).max()
+
+
+@pytest.mark.parametrize("problem_file", ["two_link_lift.toml", "talos_arm_reach.toml"])
+@pytest.mark.parametrize(("method", "tol"), [("newton", 1e-6), ("hybrid", 1e-2), ("bfgs", 1e-2)])
+def test_solves_take_the_same_iterations_with_either_backend(problem_file: str, method: str, tol: float) -> None:
+    """Newton to a tight tolerance; BFGS (and the hybrid's BFGS phase) at the paper's 1e-2: over
+    its ~80 iterations to 1e-6 the last-bit differences of the two backends (≤ 3e-16 relative in
+    J, ∇J) grow into a different path (observed: 85 against 84 iterations on the lift)."""
+    problem = load_problem(ROOT / "robots" / problem_file)
+    results = {}
+    for backend in ref.BACKENDS:
+        previous = ref.set_default_backend(backend)
+        try:
+            results[backend] = solve(problem, method=method, tol=tol, max_iter=300)
+        finally:
+            ref.set_default_backend(previous)
+    fast, slow = results["numba"], results["numpy"]
+    assert (fast.nit, fast.nfev, fast.njev, fast.nhev) == (slow.nit, slow.nfev, slow.njev, slow.nhev)
+    assert fast.status == slow.status
+    assert abs(fast.fun - slow.fun) <= 1e-9 * abs(slow.fun)

@@ -19,7 +19,7 @@ import pytest
 import scipy.optimize
 from helpers import lift
 
-from motionopt import MotionoptError, solve
+from motionopt import MotionoptError, dynamics, solve
 from motionopt.solvers.objective import Objective
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -350,7 +350,11 @@ def test_iteration_and_evaluation_counts_on_the_lifting_problem(solved, method):
 
 
 @pytest.mark.parametrize("method", CONVERGING)
-def test_iteration_and_evaluation_counts_with_the_exact_line_search(method):
+def test_iteration_and_evaluation_counts_with_the_exact_line_search(method, monkeypatch):
+    # Brent to xtol 1e-6 resolves J near a line minimum at its rounding noise (~3e-13 relative on the
+    # lift), so its evaluation count follows the last bits of J: pinned with the numpy backend, whose
+    # arithmetic the figures come from (the numba backend: 116 J evaluations for Newton, not 105).
+    monkeypatch.setitem(dynamics._default, "backend", "numpy")
     r = solve(lift(), method, tol=TOL, line_search="exact")
     assert r.success, r.message
     assert_counts_in_band(("lift", "exact", method), r)

@@ -38,10 +38,12 @@ which turns each ``∂q_k/∂p_i X`` term into an addition at one index.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from ..exceptions import MotionoptError
 from ..robot import Robot
 from .first_order import First, first_order_pass, forward_pass
@@ -49,15 +51,54 @@ from .operators import JointOperators, joint_operators
 from .second_order import by_chunks, contraction_pass, second_order_pass, split_second
 
 __all__ = [
+    "BACKENDS",
     "DynamicsEvaluation",
     "JointOperators",
     "SecondOrderContraction",
+    "default_backend",
     "joint_operators",
     "rnea",
     "rnea_derivatives",
     "rnea_second_order_contraction",
     "rnea_second_order_derivatives",
+    "set_default_backend",
 ]
+
+BACKENDS = ("numba", "numpy")
+"""``"numba"``: the compiled kernels of :mod:`motionopt.kernels` (world frame, fast);
+``"numpy"``: the readable batched recursions of this package, their reference."""
+_default: dict[str, str | None] = {"backend": None}
+
+
+def default_backend() -> str:
+    """The backend used when none is given: ``$MOTIONOPT_BACKEND`` if set, else ``"numba"``
+    when numba imports, else ``"numpy"`` (or what :func:`set_default_backend` chose)."""
+    if _default["backend"] is None:
+        name = os.environ.get("MOTIONOPT_BACKEND", "").strip().lower()
+        if not name:
+            try:
+                import numba  # noqa: F401
+
+                name = "numba"
+            except ImportError:
+                name = "numpy"
+        _default["backend"] = _check_backend(name, "MOTIONOPT_BACKEND")
+    return _default["backend"]
+
+
+def set_default_backend(name: str | None) -> str | None:
+    """Choose the default backend for this process (``None``: back to automatic); returns the previous choice."""
+    previous = _default["backend"]
+    _default["backend"] = None if name is None else _check_backend(name, "backend")
+    return previous
+
+
+def _check_backend(name: str | None, what: str = "backend") -> str:
+    if name is None:
+        return default_backend()
+    if name not in BACKENDS:
+        raise MotionoptError(f"{what} must be one of {', '.join(BACKENDS)}, got {name!r}")
+    return name
 
 
 def _batch(robot: Robot, *arrays: np.ndarray, names=("q", "v", "a")) -> tuple[list[np.ndarray], bool]:
@@ -89,22 +130,27 @@ def _batch(robot: Robot, *arrays: np.ndarray, names=("q", "v", "a")) -> tuple[li
     return out, bool(single)
 
 
-def rnea(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+def rnea(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str | None = None) -> np.ndarray:
     """Inverse dynamics τ = M(q) a + C(q, v) v + G(q) (eq. 1), batched (paper, section 2).
 
     Args:
         q, v, a: ``(N, nv)`` or ``(nv,)`` [rad, rad/s, rad/s² or m, m/s, m/s²].
+        backend: one of :data:`BACKENDS` (default :func:`default_backend`); the same for
+            every function below.
 
     Returns:
         tau: ``(N, nv)`` (or ``(nv,)``) [N·m or N].
     """
     (q, v, a), single = _batch(robot, q, v, a)
-    tau = forward_pass(robot.recursion_model, q, v, a)[1]
+    if _check_backend(backend) == "numba":
+        tau = kernels.rnea(robot.recursion_model, q, v, a)
+    else:
+        tau = forward_pass(robot.recursion_model, q, v, a)[1]
     return tau[0] if single else tau
 
 
 def rnea_derivatives(
-    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First-order derivatives of :func:`rnea` (paper, section 2, first-order recursions).
 
@@ -113,16 +159,14 @@ def rnea_derivatives(
         ``dtau_da`` is the joint-space inertia matrix M(q).
     """
     (q, v, a), single = _batch(robot, q, v, a)
-    model = robot.recursion_model
-    fw, _ = forward_pass(model, q, v, a)
-    d = first_order_pass(model, fw, v).dtau
+    d = DynamicsEvaluation(robot, q, v, a, backend=backend).dtau
     n = robot.nv
     out = (d[:, :, :n], d[:, :, n : 2 * n], d[:, :, 2 * n :])
     return tuple(x[0] for x in out) if single else out
 
 
 def rnea_second_order_derivatives(
-    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Second-order derivatives of :func:`rnea` (paper, section 2, second-order recursions).
 
@@ -133,9 +177,12 @@ def rnea_second_order_derivatives(
     """
     (q, v, a), single = _batch(robot, q, v, a)
     model = robot.recursion_model
-    fw, _ = forward_pass(model, q, v, a)
-    h = by_chunks(second_order_pass, model, fw, first_order_pass(model, fw, v), v)
-    out = split_second(h, robot.nv)
+    if _check_backend(backend) == "numba":
+        out = kernels.second_derivatives(model, q, v, a)
+    else:
+        fw, _ = forward_pass(model, q, v, a)
+        h = by_chunks(second_order_pass, model, fw, first_order_pass(model, fw, v), v)
+        out = split_second(h, robot.nv)
     return tuple(x[0] for x in out) if single else out
 
 
@@ -154,7 +201,7 @@ class SecondOrderContraction:
 
 
 def rnea_second_order_contraction(
-    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray
+    robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray, backend: str | None = None
 ) -> SecondOrderContraction:
     """Σ_i λ_i ∂²τ_i/∂(q, v, a)², without forming the ``(N, nv, ·, ·)`` tensor.
 
@@ -163,37 +210,61 @@ def rnea_second_order_contraction(
         lam: ``(N, nv)`` weights λ (the optimizer passes W τ).
     """
     (q, v, a, lam), single = _batch(robot, q, v, a, lam, names=("q", "v", "a", "lam"))
-    out = DynamicsEvaluation(robot, q, v, a).contraction(lam)
+    out = DynamicsEvaluation(robot, q, v, a, backend=backend).contraction(lam)
     if single:
         out = SecondOrderContraction(out.qq[0], out.vv[0], out.qv[0], out.aq[0])
     return out
 
 
 class DynamicsEvaluation:
-    """τ and its derivatives at one batch of states, computed on demand and sharing the
-    forward pass (the optimizer evaluates value, gradient and Hessian at the same x).
+    """τ and its derivatives at one batch of states, computed on demand and sharing work
+    (the optimizer evaluates value, gradient and Hessian at the same x).
 
     Attributes:
         robot: the robot; ``model`` its :class:`RecursionModel`, the recursions' input.
+        backend: ``"numba"`` or ``"numpy"`` (:data:`BACKENDS`).
         tau: ``(N, nv)``.
         dtau: ``(N, nv, 3 nv)``, ``[k, i, j]`` = ∂τ_i/∂p_j over p = (q, v, a).
     """
 
-    def __init__(self, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    def __init__(self, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str | None = None) -> None:
         (self.q, self.v, self.a), _ = _batch(robot, q, v, a)
         self.robot = robot
         self.model = robot.recursion_model
-        self._fw, self.tau = forward_pass(self.model, self.q, self.v, self.a)
+        self.backend = _check_backend(backend)
         self._fd: First | None = None
+        self._dtau: np.ndarray | None = None
+        if self.backend == "numba":
+            self.tau = kernels.rnea(self.model, self.q, self.v, self.a)
+        else:
+            self._fw, self.tau = forward_pass(self.model, self.q, self.v, self.a)
 
     @property
     def dtau(self) -> np.ndarray:
-        if self._fd is None:
-            self._fd = first_order_pass(self.model, self._fw, self.v)
-        return self._fd.dtau
+        if self._dtau is None:
+            if self.backend == "numba":
+                self._dtau = kernels.first_derivatives(self.model, self.q, self.v, self.a)[1]
+            else:
+                self._fd = first_order_pass(self.model, self._fw, self.v)
+                self._dtau = self._fd.dtau
+        return self._dtau
+
+    def vjp(self, lam: np.ndarray) -> np.ndarray:
+        """``(N, 3 nv)``: λ_kᵀ ∂τ/∂(q, v, a) at each sample for ``lam (N, nv)`` — the gradient's
+        need (eq. 13); the numba backend takes it in reverse mode without forming ∂τ."""
+        if self.backend == "numba" and self._dtau is None:
+            return kernels.vjp(self.model, self.q, self.v, self.a, lam)[1]
+        return np.einsum("ki,kij->kj", lam, self.dtau)
 
     def contraction(self, lam: np.ndarray) -> SecondOrderContraction:
-        """Σ_i λ_i ∂²τ_i for ``lam (N, nv)``; see :func:`rnea_second_order_contraction`."""
+        """Σ_i λ_i ∂²τ_i for ``lam (N, nv)``; see :func:`rnea_second_order_contraction`.
+        With numba, ∂τ is computed in the same pass if it was not yet."""
+        if self.backend == "numba":
+            if self._dtau is None:
+                self._dtau, *blocks = kernels.first_and_contraction(self.model, self.q, self.v, self.a, lam)
+            else:
+                blocks = kernels.contraction(self.model, self.q, self.v, self.a, lam)
+            return SecondOrderContraction(*blocks)
         self.dtau  # noqa: B018 (ensures the first-order pass)
         h = by_chunks(contraction_pass, self.model, self._fw, self._fd, self.v, lam)
         return SecondOrderContraction(*split_second(h, self.robot.nv))

@@ -12,6 +12,7 @@ import numpy as np
 from .cache import ensure_compiled
 
 __all__ = [
+    "banded_hessian",
     "contraction",
     "ensure_compiled",
     "first_and_contraction",
@@ -113,3 +114,31 @@ def second_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, ...]:
     from .second_order import second_order_kernel
 
     return second_order_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+
+
+def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature: int) -> np.ndarray:
+    """The Hessian of J (eq. 14) over all ``m`` control points, ``(m nv, m nv)``, from the
+    node blocks: ``dtau (N, nv, 3 nv)``, ``beta (3, N, d + 1)`` (SplineBasis.local), the
+    quadrature ``node_weights (N,)``, the diagonal ``weights (nv,)`` of W and, for the exact
+    Hessian, ``blocks = (qq, vv, qv, aq)`` of the λ-contraction (``None``: Gauss–Newton)."""
+    ensure_compiled()
+    from .assembly import hessian_kernel
+
+    N, n = dtau.shape[:2]
+    exact = blocks is not None
+    z = np.zeros((N, n, n))
+    qq, vv, qv, aq = (np.ascontiguousarray(b, dtype=float) for b in blocks) if exact else (z, z, z, z)
+    c = np.ascontiguousarray
+    return hessian_kernel(
+        c(dtau, dtype=float),
+        c(beta, dtype=float),
+        c(node_weights, dtype=float),
+        c(weights, dtype=float),
+        qq,
+        vv,
+        qv,
+        aq,
+        int(m),
+        int(quadrature),
+        exact,
+    )

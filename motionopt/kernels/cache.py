@@ -26,6 +26,7 @@ _state = {"ready": False, "compiled": False, "seconds": 0.0}
 
 def kernels() -> list:
     """The compiled entry points (numba dispatchers), in the order :func:`ensure_compiled` builds them."""
+    from .assembly import hessian_kernel
     from .first_order import first_order_kernel, rnea_kernel
     from .reverse import vjp_kernel, weighted_vjp_kernel
     from .second_order import contraction_kernel, first_and_contraction_kernel, second_order_kernel
@@ -38,6 +39,7 @@ def kernels() -> list:
         contraction_kernel,
         first_and_contraction_kernel,
         second_order_kernel,
+        hessian_kernel,
     ]
 
 
@@ -84,7 +86,7 @@ def ensure_compiled(quiet: bool = False) -> None:
     t0 = time.perf_counter()
     m = _dummy_model()
     x = np.zeros((1, 1))
-    rnea, first, vjp, wvjp, contraction, first_contraction, second = kernels()
+    rnea, first, vjp, wvjp, contraction, first_contraction, second, hessian = kernels()
     rnea(*m, x, x, x)
     first(*m, x, x, x)
     vjp(*m, x, x, x, x)
@@ -92,6 +94,8 @@ def ensure_compiled(quiet: bool = False) -> None:
     contraction(*m, x, x, x, x)
     first_contraction(*m, x, x, x, x)
     second(*m, x, x, x)
+    z = np.zeros((1, 1, 1))
+    hessian(np.zeros((1, 1, 3)), np.zeros((3, 1, 1)), np.ones(1), np.ones(1), z, z, z, z, 1, 1, True)
     _state.update(ready=True, compiled=not warm, seconds=time.perf_counter() - t0)
 
 

@@ -1,0 +1,77 @@
+"""The banded Hessian of J (paper, eq. 14) assembled from per-node blocks, compiled.
+
+At quadrature node k of knot span s the states depend only on the control points
+s … s + d, through β_x[k, c] (x ∈ {q, q̇, q̈}: B, Ḃ, B̈ on the active points). Per node,
+T_k = Σ_x ∂τ/∂x β_x[k, ·] is ``(n, (d + 1) n)`` and the span block of H gains
+w_k T_kᵀ W T_k (the Gauss–Newton term) plus Σ_{x, y} β_x β_y (Σ_i λ_i ∂²τ_i/∂x∂y).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrature, exact):
+    """H ``(m n, m n)`` over all control points (boundary rows included).
+
+    Args:
+        dtau: ``(N, n, 3n)`` ∂τ/∂(q, q̇, q̈) at the nodes (span-major, ``quadrature`` per span).
+        beta: ``(3, N, d + 1)`` basis values B, Ḃ, B̈ on the active control points.
+        node_weights: ``(N,)`` quadrature weights [s]; weights: ``(n,)`` diagonal of W.
+        qq, vv, qv, aq: ``(N, n, n)`` the λ-contraction blocks (λ = w_k W τ_k), used if ``exact``.
+    """
+    N, n = dtau.shape[0], dtau.shape[1]
+    dp1 = beta.shape[2]
+    w = dp1 * n
+    H = np.zeros((m * n, m * n))
+    T = np.empty((n, w))
+    TW = np.empty((n, w))
+    blk = np.empty((3, 3, n, n))
+    for k in range(N):
+        s = k // quadrature
+        off = s * n
+        for i in range(n):
+            for c in range(dp1):
+                b0, b1, b2 = beta[0, k, c], beta[1, k, c], beta[2, k, c]
+                for j in range(n):
+                    T[i, c * n + j] = b0 * dtau[k, i, j] + b1 * dtau[k, i, n + j] + b2 * dtau[k, i, 2 * n + j]
+            wi = node_weights[k] * weights[i]
+            for r in range(w):
+                TW[i, r] = wi * T[i, r]
+        for r in range(w):
+            for c in range(r, w):
+                acc = 0.0
+                for i in range(n):
+                    acc += TW[i, r] * T[i, c]
+                H[off + r, off + c] += acc
+        if exact:
+            # blocks[x][y][j, l] = Σ_i λ_i ∂²τ_i/∂x_j∂y_l (zero for (a, a), (a, v), (v, a))
+            for j in range(n):
+                for l in range(n):
+                    blk[0, 0, j, l] = qq[k, j, l]
+                    blk[0, 1, j, l] = qv[k, j, l]
+                    blk[0, 2, j, l] = aq[k, l, j]
+                    blk[1, 0, j, l] = qv[k, l, j]
+                    blk[1, 1, j, l] = vv[k, j, l]
+                    blk[2, 0, j, l] = aq[k, j, l]
+            for c in range(dp1):
+                for e in range(dp1):
+                    if e < c:
+                        continue
+                    for j in range(n):
+                        for l in range(n):
+                            acc = 0.0
+                            for x in range(3):
+                                bx = beta[x, k, c]
+                                for y in range(3):
+                                    if x + y > 2:
+                                        continue
+                                    acc += bx * beta[y, k, e] * blk[x, y, j, l]
+                            H[off + c * n + j, off + e * n + l] += acc
+    # mirror the upper triangle (blocks with e ≥ c were summed; within c = e, rows and columns)
+    for r in range(m * n):
+        for c in range(r + 1, m * n):
+            H[c, r] = H[r, c]
+    return H
