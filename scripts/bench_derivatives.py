@@ -2,19 +2,23 @@
 """Benchmark motionopt's batched RNEA and its derivatives against per-sample Pinocchio loops.
 
 For each robot and batch size N, times (medians of repeated calls, ours and Pinocchio's interleaved in the
-same process on the same inputs):
+same process on the same inputs), with the chosen backend (``--backend``, default numba):
 
 - rnea:        ``dynamics.rnea``                          vs a loop of ``pinocchio.rnea``
 - first:       ``dynamics.rnea_derivatives``              vs a loop of ``pinocchio.computeRNEADerivatives``
                                                              (copying dtau_dq, dtau_dv, M out)
+- vjp:         ``DynamicsEvaluation(...).vjp(λ)``         vs that loop plus λᵀ[∂τ/∂q, ∂τ/∂q̇, M] (what ∇J needs)
+- contraction: ``dynamics.rnea_second_order_contraction`` vs the same first-derivative loop (the issue's
+                                                             measure: how many first-derivative passes it costs)
 - second:      ``dynamics.rnea_second_order_derivatives`` vs central finite differences of
                                                              Pinocchio's first derivatives (4·nv calls/sample)
-- contraction: ``dynamics.rnea_second_order_contraction`` vs the same finite differences (the
-                                                             einsum contraction is not added to Pinocchio's time)
 
-Outputs are checked against Pinocchio once per robot before anything is timed.
+ratio = ours / Pinocchio (< 1: motionopt faster). Outputs are checked against Pinocchio once per robot
+before anything is timed. A last section measures the kernels' cold compile (fresh cache directory, in a
+subprocess) and a warm start (cached kernels: import + load + first call), with --compile.
 
-Usage: python scripts/bench_derivatives.py [--quick] [--robots ...] [--samples 1 10 100 1000] [--markdown OUT.md]
+Usage: python scripts/bench_derivatives.py [--quick] [--robots ...] [--samples 1 10 100 1000]
+                                           [--backend numba|numpy] [--compile] [--markdown OUT.md]
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from motionopt import dynamics
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = ["robots/two_link_planar.urdf", "ur5", "talos_arm", "panda"]
 SAMPLES = [1, 10, 100, 200, 1000]
-KINDS = ["rnea", "first", "second", "contraction"]
+KINDS = ["rnea", "first", "vjp", "contraction", "second"]
 FD_STEP = 1e-5
 
 
@@ -104,16 +108,32 @@ def pin_second_fd(robot, data, q, v, a, h=FD_STEP):
 # --- correctness, then timing --------------------------------------------------------------------
 
 
-def check(robot: motionopt.Robot, rng: np.random.Generator) -> None:
+def pin_vjp(model, data, qp, v, a, lam):
+    """λᵀ ∂τ/∂(q, q̇, q̈) ``(N, 3 nv)`` from the Pinocchio first-derivative loop."""
+    dq, dv, M = pin_first(model, data, qp, v, a)
+    M = np.triu(M) + np.swapaxes(np.triu(M, 1), 1, 2)  # Pinocchio fills the upper triangle
+    return np.einsum("ki,kij->kj", lam, np.concatenate((dq, dv, M), axis=2))
+
+
+def check(robot: motionopt.Robot, rng: np.random.Generator, backend: str) -> None:
     """Abort unless our outputs agree with Pinocchio's (never time a wrong result)."""
     q, v, a, lam = random_state(robot, 8, rng)
     data, qp = robot.model.createData(), robot.to_pinocchio(q)
-    ours_second = dynamics.rnea_second_order_derivatives(robot, q, v, a)
-    c = dynamics.rnea_second_order_contraction(robot, q, v, a, lam)
+    ours_second = dynamics.rnea_second_order_derivatives(robot, q, v, a, backend=backend)
+    c = dynamics.rnea_second_order_contraction(robot, q, v, a, lam, backend=backend)
     fd = pin_second_fd(robot, data, q, v, a)
+    first = list(dynamics.rnea_derivatives(robot, q, v, a, backend=backend))
+    first[2] = np.triu(first[2])  # compare with Pinocchio's upper triangle of M
+    vjp = dynamics.DynamicsEvaluation(robot, q, v, a, backend=backend).vjp(lam)
     checks = [
-        ("rnea", [dynamics.rnea(robot, q, v, a)], [pin_rnea(robot.model, data, qp, v, a)], 1e-10),
-        ("first derivatives", dynamics.rnea_derivatives(robot, q, v, a), pin_first(robot.model, data, qp, v, a), 1e-9),
+        ("rnea", [dynamics.rnea(robot, q, v, a, backend=backend)], [pin_rnea(robot.model, data, qp, v, a)], 1e-10),
+        (
+            "first derivatives",
+            first,
+            [np.triu(x) if i == 2 else x for i, x in enumerate(pin_first(robot.model, data, qp, v, a))],
+            1e-9,
+        ),
+        ("vjp", [vjp], [pin_vjp(robot.model, data, qp, v, a, lam)], 1e-9 * max(1.0, np.abs(vjp).max())),
         # finite differences are accurate to ~1e-9 relative here; this catches wrong formulas, not rounding
         ("second derivatives vs FD", ours_second, fd, 1e-7 * max(1.0, max(np.abs(x).max() for x in fd))),
         (
@@ -152,41 +172,55 @@ def median_times(fns, min_time: float, min_repeats: int, block: float = 0.01) ->
     return [1e3 * statistics.median(ts) for ts in times]
 
 
-def bench(robot: motionopt.Robot, N: int, rng: np.random.Generator, min_time: float, min_repeats: int) -> dict:
+def bench(
+    robot: motionopt.Robot, N: int, rng: np.random.Generator, min_time: float, min_repeats: int, backend: str
+) -> dict:
     """One table row: (ours, pinocchio) median times [ms] for each of KINDS at batch size N."""
     q, v, a, lam = random_state(robot, N, rng)
     model, data, qp = robot.model, robot.model.createData(), robot.to_pinocchio(q)
+    b = {"backend": backend}
 
     def t(*fns) -> list[float]:
         return median_times(fns, min_time, min_repeats)
 
-    second, contraction, fd = t(
-        lambda: dynamics.rnea_second_order_derivatives(robot, q, v, a),
-        lambda: dynamics.rnea_second_order_contraction(robot, q, v, a, lam),
-        lambda: pin_second_fd(robot, data, q, v, a),
+    first, vjp, contraction, pin1, pinv = t(
+        lambda: dynamics.rnea_derivatives(robot, q, v, a, **b),
+        lambda: dynamics.DynamicsEvaluation(robot, q, v, a, **b).vjp(lam),
+        lambda: dynamics.rnea_second_order_contraction(robot, q, v, a, lam, **b),
+        lambda: pin_first(model, data, qp, v, a),
+        lambda: pin_vjp(model, data, qp, v, a, lam),
     )
     return {
         "robot": robot.name,
         "nv": robot.nv,
         "N": N,
-        "rnea": t(lambda: dynamics.rnea(robot, q, v, a), lambda: pin_rnea(model, data, qp, v, a)),
-        "first": t(lambda: dynamics.rnea_derivatives(robot, q, v, a), lambda: pin_first(model, data, qp, v, a)),
-        "second": (second, fd),
-        "contraction": (contraction, fd),
+        "rnea": t(lambda: dynamics.rnea(robot, q, v, a, **b), lambda: pin_rnea(model, data, qp, v, a)),
+        "first": (first, pin1),
+        "vjp": (vjp, pinv),
+        "contraction": (contraction, pin1),
+        "second": t(
+            lambda: dynamics.rnea_second_order_derivatives(robot, q, v, a, **b),
+            lambda: pin_second_fd(robot, data, q, v, a),
+        ),
     }
 
 
 # --- output --------------------------------------------------------------------------------------
 
-HEADER = ["robot", "nv", "N"] + [f"{k} {c}" for k in KINDS for c in ("ours [ms]", "pin [ms]", "ratio")]
+HEADER = ["robot", "nv", "N"] + [
+    f"{k} {c}"
+    for k in KINDS
+    for c in ("ours [ms]", {"contraction": "pin 1st [ms]", "second": "pin FD [ms]"}.get(k, "pin [ms]"), "ratio")
+]
 WIDTHS = [16, 3, 5] + [9, 9, 6] * len(KINDS)
+REF = {"rnea": "pin", "first": "pin", "vjp": "pin", "contraction": "pin 1st", "second": "pin FD"}
 
 
 def cells(row: dict) -> list[str]:
     out = [row["robot"], str(row["nv"]), str(row["N"])]
     for k in KINDS:
         ours, ref = row[k]
-        out += [f"{ours:.3f}", f"{ref:.3f}", f"{ref / ours:.2f}"]
+        out += [f"{ours:.3f}", f"{ref:.3f}", f"{ours / ref:.2f}"]
     return out
 
 
@@ -209,14 +243,49 @@ def verdicts(rows: list[dict]) -> list[str]:
     row = next((r for r in rows if r["robot"] == "talos_arm" and r["N"] == 200), None)
     if row is None:
         return ["Targets not evaluated (needs talos_arm with N = 200)."]
-    first, second, contr = (row[k][1] / row[k][0] for k in ("first", "second", "contraction"))
+    first, vjp, contr, second = (row[k][0] / row[k][1] for k in ("first", "vjp", "contraction", "second"))
+
+    def verdict(ok: bool) -> str:
+        return "MET" if ok else "NOT MET"
+
     return [
-        f"Target 1 (talos_arm, N=200): first derivatives no slower than the Pinocchio loop: "
-        f"ratio {first:.2f} (need >= 1) -> {'MET' if first >= 1.0 else 'NOT MET'}",
-        f"Target 2 (talos_arm, N=200): second derivatives >= 3x faster than Pinocchio FD: "
-        f"ratio {second:.2f} (need >= 3) -> {'MET' if second >= 3.0 else 'NOT MET'}",
-        f"(info) contraction vs Pinocchio FD at the same point: ratio {contr:.2f}",
+        f"Target (talos_arm, N=200): first derivatives <= 0.35x the Pinocchio loop: {first:.2f}x -> "
+        f"{verdict(first <= 0.35)}",
+        f"(info) vjp (what the gradient needs) / Pinocchio first-derivative loop + contraction: {vjp:.2f}x",
+        f"Target: lambda-contracted second order <= 3.5x the Pinocchio first-derivative loop: {contr:.2f}x -> "
+        f"{verdict(contr <= 3.5)} (stretch <= 1.5x: {verdict(contr <= 1.5)})",
+        f"Target: full second-order tensor >= 5x faster than finite differences of Pinocchio's first "
+        f"derivatives: {1 / second:.1f}x faster -> {verdict(1 / second >= 5)}",
     ]
+
+
+_COMPILE_SCRIPT = """
+import sys, time
+t0 = time.perf_counter()
+from motionopt.kernels import cache
+cache.ensure_compiled()
+print(time.perf_counter() - t0, cache.status()["compiled"])
+"""
+
+
+def compile_times() -> list[str]:
+    """Cold compile of every kernel (fresh NUMBA_CACHE_DIR) and a warm start, each in a fresh process [s]."""
+    import subprocess
+    import tempfile
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        for what in ("cold (compile)", "warm (load)"):
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _COMPILE_SCRIPT], env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            inner, compiled = res.stdout.split()
+            out.append(
+                f"kernels {what}: {float(inner):.2f} s inside the process (import motionopt + "
+                f"ensure_compiled), {wall:.2f} s process wall time; compiled={compiled}"
+            )
+    return out
 
 
 def machine() -> str:
@@ -238,6 +307,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robots", nargs="+", default=ROBOTS, help="URDF paths (relative to the repo) or names")
     parser.add_argument("--samples", nargs="+", type=int, default=None, help=f"batch sizes N (default {SAMPLES})")
     parser.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    parser.add_argument("--backend", choices=dynamics.BACKENDS, default=dynamics.default_backend())
+    parser.add_argument("--compile", action="store_true", help="also time a cold compile and a warm start")
     args = parser.parse_args(argv)
     samples = args.samples or ([10, 200] if args.quick else SAMPLES)
     min_time, min_repeats = (0.02, 3) if args.quick else (0.2, 5)
@@ -245,7 +316,8 @@ def main(argv: list[str] | None = None) -> None:
     info = [
         machine(),
         f"timing: medians over >= {min_repeats} interleaved rounds (ours, pinocchio) and >= {min_time} s per cell, "
-        f"after one warm-up; FD step {FD_STEP:g}; ratio = pinocchio / ours (> 1: motionopt faster)",
+        f"after one warm-up; FD step {FD_STEP:g}; ratio = ours / pinocchio (< 1: motionopt faster); "
+        f"backend {args.backend}",
     ]
     print("\n".join(info), flush=True)
 
@@ -253,13 +325,14 @@ def main(argv: list[str] | None = None) -> None:
     rows: list[dict] = []
     robots = [load(name) for name in args.robots]
     for robot in robots:
-        check(robot, rng)
+        check(robot, rng, args.backend)
     print(table([]), flush=True)
     for robot in robots:
         for N in samples:
-            rows.append(bench(robot, N, rng, min_time, min_repeats))
+            rows.append(bench(robot, N, rng, min_time, min_repeats, args.backend))
             print(format_row(rows[-1]), flush=True)
-    print("\n" + table(rows) + "\n\n" + "\n".join(verdicts(rows)))
+    notes = verdicts(rows) + (compile_times() if args.compile else [])
+    print("\n" + table(rows) + "\n\n" + "\n".join(notes))
     if args.markdown:
         md = [
             f"Command: `{command}`",
@@ -268,7 +341,7 @@ def main(argv: list[str] | None = None) -> None:
             "",
             table(rows, markdown=True),
             "",
-            *(f"- {x}" for x in verdicts(rows)),
+            *(f"- {x}" for x in notes),
         ]
         Path(args.markdown).write_text("\n".join(md) + "\n")
         print(f"\nwrote {args.markdown}")

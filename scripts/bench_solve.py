@@ -53,7 +53,7 @@ import scipy.optimize
 from benchlib import source_state, thread_settings
 
 import motionopt
-from motionopt import solvers
+from motionopt import dynamics, solvers
 
 try:  # crocoddyl is optional: `pip install -e '.[bench]'` brings a version built for the pinned pin
     import crocoddyl
@@ -616,6 +616,8 @@ def find(rows, problem, tol, method):
 
 
 def verdicts(rows, evals, problems) -> list[str]:
+    """The compiled-kernels targets: Newton <= 0.2x (2) on each problem, >= 30x faster than (3) on the
+    7-dof one, and J + gradient <= 0.35x the Pinocchio glue's on the 7-dof problem."""
     out = []
     tol = TOLS[0]
     t1, t2 = [], []
@@ -625,34 +627,37 @@ def verdicts(rows, evals, problems) -> list[str]:
             continue
         if base is not None:
             frac = newton["time"] / base["time"]
-            ok = newton["reached"] and frac <= 0.5
+            ok = newton["reached"] and frac <= 0.2
             t1.append(ok)
             out.append(
-                f"Target 1 ({name}, tol {tol:g}): newton time / (2) time = {frac:.3f} (need <= 0.5; newton reached: "
+                f"Target 1 ({name}, tol {tol:g}): newton time / (2) time = {frac:.3f} (need <= 0.2; newton reached: "
                 f"{newton['reached']}, (2) reached: {base['reached']}) -> {'MET' if ok else 'NOT MET'}"
             )
-        if fd is not None:
+        if fd is not None and name == "talos_arm_reach":
             speed = fd["time"] / newton["time"]
-            ok = newton["reached"] and speed >= 20
+            ok = newton["reached"] and speed >= 30
             t2.append(ok)
             extra = ""
             if not fd["reached"]:
                 extra = f"; (3) did NOT reach tol: it stopped at ‖∇J‖ = {fd['gnorm']:.2e} ({fd['note']})"
             out.append(
-                f"Target 2 ({name}, tol {tol:g}): (3) time / newton time = {speed:.1f} (need >= 20{extra}) "
+                f"Target 2 ({name}, tol {tol:g}): (3) time / newton time = {speed:.1f} (need >= 30{extra}) "
                 f"-> {'MET' if ok else 'NOT MET'}"
             )
     ev = next((e for e in evals if e["problem"] == "talos_arm_reach"), None)
     if ev is not None:
-        ms = 1e3 * ev["J+grad+H"]
+        frac = ev["J+grad"] / ev["pin J+grad"]
         out.append(
-            f"Target 3 (talos_arm_reach, 7 dof): J + ∇J + Hessian at a fresh x = {ms:.2f} ms (need < 20; with the "
-            f"Newton step solve {1e3 * ev['newton_iter']:.2f} ms) -> {'MET' if ms < 20 else 'NOT MET'}"
+            f"Target 3 (talos_arm_reach): J + ∇J at a fresh x = {1e3 * ev['J+grad']:.3f} ms, "
+            f"{frac:.2f}x the Pinocchio glue's {1e3 * ev['pin J+grad']:.3f} ms (need <= 0.35) "
+            f"-> {'MET' if frac <= 0.35 else 'NOT MET'}"
+        )
+        out.append(
+            f"(info) talos_arm_reach: J + ∇J + Hessian {1e3 * ev['J+grad+H']:.3f} ms, one Newton iteration "
+            f"(with the step) {1e3 * ev['newton_iter']:.3f} ms"
         )
     if t1:
         out.append(f"Target 1 overall: {'MET' if all(t1) else 'NOT MET'} ({sum(t1)}/{len(t1)} problems)")
-    if t2:
-        out.append(f"Target 2 overall: {'MET' if all(t2) else 'NOT MET'} ({sum(t2)}/{len(t2)} problems)")
     return out
 
 
@@ -695,7 +700,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--croc-threads", type=int, default=1, help="ShootingProblem.nthreads (%(default)s)")
     parser.add_argument("--eval-repeats", type=int, default=None, help="repeats of the per-evaluation timings")
     parser.add_argument("--markdown", metavar="OUT.md", help="also write the tables as Markdown")
+    parser.add_argument("--backend", choices=dynamics.BACKENDS, default=dynamics.default_backend())
     args = parser.parse_args(argv)
+    dynamics.set_default_backend(args.backend)
     repeats = 1 if args.quick else args.repeats
     eval_repeats = args.eval_repeats or (5 if args.quick else 30)
     command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])
@@ -706,7 +713,7 @@ def main(argv: list[str] | None = None) -> None:
         start_load,
         f"command: {command}",
         f"timing: median of {repeats} run(s) per cell in one process after one warm-up newton solve per problem; "
-        f"per-evaluation costs: median of {eval_repeats} at fresh x",
+        f"per-evaluation costs: median of {eval_repeats} at fresh x; dynamics backend {args.backend}",
     ]
     print("\n".join(info), flush=True)
 

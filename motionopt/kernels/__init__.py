@@ -7,6 +7,8 @@ world-frame formulation (see :mod:`motionopt.kernels._core`). The numpy recursio
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .cache import ensure_compiled
@@ -25,13 +27,29 @@ __all__ = [
 ]
 
 
+_ARRAYS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def model_arrays(model, gravity: np.ndarray | None = None) -> tuple:
     """The kernels' model arguments from a RecursionModel (``gravity`` overrides ``model.gravity``).
 
     Returns ``(parents, joint_type, axis, placement_rotation, placement_translation, mass,
     mc_loc, Io_loc, armature, gravity)`` where ``mc_loc = m·lever`` and ``Io_loc`` is the
-    rotational inertia about the joint origin, both in the joint frame.
+    rotational inertia about the joint origin, both in the joint frame. Kept per model
+    (a RecursionModel is immutable) when ``gravity`` is not overridden.
     """
+    if gravity is None:
+        try:
+            return _ARRAYS[model]
+        except KeyError:
+            out = _ARRAYS[model] = _model_arrays(model, None)
+            return out
+        except TypeError:  # not weak-referenceable or not hashable: no cache
+            pass
+    return _model_arrays(model, gravity)
+
+
+def _model_arrays(model, gravity: np.ndarray | None) -> tuple:
     m = np.ascontiguousarray(model.mass, dtype=float)
     lever = np.asarray(model.lever, dtype=float)
     Ic = np.asarray(model.rotational_inertia, dtype=float)
