@@ -11,4 +11,4 @@ def _compiled_kernels() -> None:
     them from the on-disk cache instead of each compiling (and printing the compile notice on stderr)."""
     from motionopt.kernels import ensure_compiled
 
-    ensure_compiled(quiet=True)
+    ensure_compiled(quiet=True, load_all=True)

@@ -194,7 +194,7 @@ def test_compile_notice_is_one_line_once(monkeypatch, capsys) -> None:
 
 
 def test_cache_is_warm_after_compiling() -> None:
-    kcache.ensure_compiled()
+    kcache.ensure_compiled(load_all=True)
     assert kcache.cache_is_warm()
 
 

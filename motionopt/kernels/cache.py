@@ -6,9 +6,9 @@ installation is writable; otherwise numba falls back to the user's cache directo
 (``~/.cache/numba`` or ``$XDG_CACHE_HOME/numba`` on Linux); ``NUMBA_CACHE_DIR``, when
 set, overrides both. A read-only installation therefore works and compiles once per user.
 
-:func:`ensure_compiled` loads or compiles every kernel for the one signature the
-wrappers use (C-contiguous float64 / int64 arrays), printing one line on stderr when it
-has to compile.
+:func:`ensure_compiled` checks the cache; when it is cold it prints one line on stderr
+and compiles every kernel for the one signature the wrappers use (C-contiguous float64 /
+int64 arrays); when it is warm each kernel loads on its first call.
 """
 
 from __future__ import annotations
@@ -72,8 +72,14 @@ def _dummy_model() -> tuple:
     )
 
 
-def ensure_compiled(quiet: bool = False) -> None:
-    """Load (or compile, saying so once on stderr) every kernel; cheap after the first call."""
+def ensure_compiled(quiet: bool = False, load_all: bool = False) -> None:
+    """Make the kernels usable; cheap after the first call.
+
+    With a warm cache nothing is loaded here: each kernel loads from the cache on its first
+    call (a CLI run needs four of the eight). Otherwise one line on stderr says that the
+    kernels compile, and all of them are compiled now, once. ``load_all`` loads (or compiles)
+    every kernel in any case.
+    """
     if _state["ready"]:
         return
     warm = cache_is_warm()
@@ -84,6 +90,13 @@ def ensure_compiled(quiet: bool = False) -> None:
             flush=True,
         )
     t0 = time.perf_counter()
+    if load_all or not warm:
+        _call_all()
+    _state.update(ready=True, compiled=not warm, seconds=time.perf_counter() - t0)
+
+
+def _call_all() -> None:
+    """Call every kernel once on a one-joint model: compiles (or loads) the signature the wrappers use."""
     m = _dummy_model()
     x = np.zeros((1, 1))
     rnea, first, vjp, wvjp, contraction, first_contraction, second, hessian = kernels()
@@ -96,7 +109,6 @@ def ensure_compiled(quiet: bool = False) -> None:
     second(*m, x, x, x)
     z = np.zeros((1, 1, 1))
     hessian(np.zeros((1, 1, 3)), np.zeros((3, 1, 1)), np.ones(1), np.ones(1), z, z, z, z, 1, 1, True)
-    _state.update(ready=True, compiled=not warm, seconds=time.perf_counter() - t0)
 
 
 def status() -> dict:
