@@ -159,7 +159,10 @@ def rnea_derivatives(
         ``dtau_da`` is the joint-space inertia matrix M(q).
     """
     (q, v, a), single = _batch(robot, q, v, a)
-    d = DynamicsEvaluation(robot, q, v, a, backend=backend).dtau
+    if _check_backend(backend) == "numba":
+        d = kernels.first_derivatives(robot.recursion_model, q, v, a)[1]
+    else:
+        d = DynamicsEvaluation(robot, q, v, a, backend="numpy").dtau
     n = robot.nv
     out = (d[:, :, :n], d[:, :, n : 2 * n], d[:, :, 2 * n :])
     return tuple(x[0] for x in out) if single else out
@@ -210,7 +213,10 @@ def rnea_second_order_contraction(
         lam: ``(N, nv)`` weights λ (the optimizer passes W τ).
     """
     (q, v, a, lam), single = _batch(robot, q, v, a, lam, names=("q", "v", "a", "lam"))
-    out = DynamicsEvaluation(robot, q, v, a, backend=backend).contraction(lam)
+    if _check_backend(backend) == "numba":
+        out = SecondOrderContraction(*kernels.contraction(robot.recursion_model, q, v, a, lam))
+    else:
+        out = DynamicsEvaluation(robot, q, v, a, backend="numpy").contraction(lam)
     if single:
         out = SecondOrderContraction(out.qq[0], out.vv[0], out.qv[0], out.aq[0])
     return out
