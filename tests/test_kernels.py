@@ -291,7 +291,8 @@ def test_backend_choice() -> None:
 
 @pytest.mark.parametrize("hessian", ["exact", "gauss-newton"])
 def test_problem_derivatives_agree_between_backends(hessian: str) -> None:
-    problem = load_problem(ROOT / "robots" / "talos_arm_reach.toml", hessian=hessian)
+    weights = [1.0, 2.0, 0.5, 3.0, 1.5, 0.7, 2.5]  # W ≠ 1, so a dropped weight shows
+    problem = load_problem(ROOT / "robots" / "talos_arm_reach.toml", hessian=hessian, weights=weights)
     x = problem.initial_guess() + np.random.default_rng(6).normal(0.0, 0.05, problem.size)
     out = {}
     for backend in ref.BACKENDS:

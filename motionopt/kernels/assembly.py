@@ -28,7 +28,6 @@ def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrat
     H = np.zeros((m * n, m * n))
     T = np.empty((n, w))
     TW = np.empty((n, w))
-    blk = np.empty((3, 3, n, n))
     for k in range(N):
         s = k // quadrature
         off = s * n
@@ -47,29 +46,24 @@ def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrat
                     acc += TW[i, r] * T[i, c]
                 H[off + r, off + c] += acc
         if exact:
-            # blocks[x][y][j, l] = Σ_i λ_i ∂²τ_i/∂x_j∂y_l (zero for (a, a), (a, v), (v, a))
-            for j in range(n):
-                for l in range(n):
-                    blk[0, 0, j, l] = qq[k, j, l]
-                    blk[0, 1, j, l] = qv[k, j, l]
-                    blk[0, 2, j, l] = aq[k, l, j]
-                    blk[1, 0, j, l] = qv[k, l, j]
-                    blk[1, 1, j, l] = vv[k, j, l]
-                    blk[2, 0, j, l] = aq[k, j, l]
+            # Σ_{x,y} β_x(c) β_y(e) blocks[x][y][j, l]; the (a, a), (a, v), (v, a) blocks are zero
             for c in range(dp1):
-                for e in range(dp1):
-                    if e < c:
-                        continue
+                bq, bv, ba = beta[0, k, c], beta[1, k, c], beta[2, k, c]
+                for e in range(c, dp1):
+                    eq, ev, ea = beta[0, k, e], beta[1, k, e], beta[2, k, e]
+                    k_qq, k_qv, k_qa = bq * eq, bq * ev, bq * ea
+                    k_vq, k_vv, k_aq = bv * eq, bv * ev, ba * eq
+                    r0, c0 = off + c * n, off + e * n
                     for j in range(n):
                         for l in range(n):
-                            acc = 0.0
-                            for x in range(3):
-                                bx = beta[x, k, c]
-                                for y in range(3):
-                                    if x + y > 2:
-                                        continue
-                                    acc += bx * beta[y, k, e] * blk[x, y, j, l]
-                            H[off + c * n + j, off + e * n + l] += acc
+                            H[r0 + j, c0 + l] += (
+                                k_qq * qq[k, j, l]
+                                + k_qv * qv[k, j, l]
+                                + k_qa * aq[k, l, j]
+                                + k_vq * qv[k, l, j]
+                                + k_vv * vv[k, j, l]
+                                + k_aq * aq[k, j, l]
+                            )
     # mirror the upper triangle (blocks with e ≥ c were summed; within c = e, rows and columns)
     for r in range(m * n):
         for c in range(r + 1, m * n):
