@@ -3,8 +3,9 @@
 
 At fresh points near the initial guess of a problem (so no cache hits), times the pieces of an
 iteration: the states at the quadrature nodes, τ (J), the gradient (eq. 13: λᵀ∂τ plus the chain
-through the spline basis), the Hessian's dynamics (∂τ and the λ-contraction), the Hessian's banded
-assembly (eq. 14; the rest of ``evaluation.hessian``) and the Newton step (banded solve). Medians of
+through the spline basis), the Hessian's dynamics (τ, ∂τ and the λ-contraction), the Hessian's banded
+assembly (eq. 14, from ∂τ and the contraction already computed) and the Newton step (banded solve);
+"iteration" is all of it at a fresh x. Medians of
 --repeats runs, milliseconds, both backends in the same process.
 
 Usage: python scripts/profile_newton.py [--problem robots/talos_arm_reach.toml] [--repeats 30] [--markdown OUT.md]
@@ -62,9 +63,13 @@ def profile(problem, backend: str, repeats: int) -> dict[str, float]:
                 lambda: dynamics.DynamicsEvaluation(robot, e.q, e.v, e.a).contraction(lam), repeats
             ),
         }
-        hess = median_ms(lambda: problem.evaluate(fresh()).hessian, repeats)
         out["gradient"] -= out["states"] + out["tau (J)"]
-        out["Hessian assembly"] = hess - out["states"] - out["tau (J)"] - out["Hessian dynamics"]
+        # the assembly alone: an evaluation whose ∂τ and contraction are already there
+        dyn = e.dynamics
+        contraction = dyn.contraction(lam)
+        dyn.dtau  # noqa: B018
+        dyn.contraction = lambda _lam: contraction
+        out["Hessian assembly"] = median_ms(lambda: type(e).hessian.func(e), repeats)
         H, g = e.hessian, e.gradient
         out["Newton step"] = median_ms(lambda: solvers.newton_direction(H, g, problem.hessian_bandwidth), repeats)
 
