@@ -496,12 +496,13 @@ def test_chunked_pair_recursions_equal_the_unchunked_ones(name: str, monkeypatch
 
     for fn in ("second_order_pass", "contraction_pass"):
         monkeypatch.setattr(dynamics, fn, counted(getattr(dynamics, fn)))
-    chunked = rnea_second_order_derivatives(robot, q, v, a)
-    contracted = rnea_second_order_contraction(robot, q, v, a, lam)
+    numpy = {"backend": "numpy"}  # the chunked passes are the numpy backend's
+    chunked = rnea_second_order_derivatives(robot, q, v, a, **numpy)
+    contracted = rnea_second_order_contraction(robot, q, v, a, lam, **numpy)
     assert passes == [128, 128, 44] * 2
     monkeypatch.setattr(second_order, "CHUNK", 10_000)
-    whole = rnea_second_order_derivatives(robot, q, v, a)
-    whole_contracted = rnea_second_order_contraction(robot, q, v, a, lam)
+    whole = rnea_second_order_derivatives(robot, q, v, a, **numpy)
+    whole_contracted = rnea_second_order_contraction(robot, q, v, a, lam, **numpy)
     assert passes[6:] == [300, 300]
     for x, y in zip(chunked, whole, strict=True):
         assert rel_err(x, y) < 1e-13

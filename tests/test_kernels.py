@@ -326,3 +326,19 @@ def test_solves_take_the_same_iterations_with_either_backend(problem_file: str, 
     assert (fast.nit, fast.nfev, fast.njev, fast.nhev) == (slow.nit, slow.nfev, slow.njev, slow.nhev)
     assert fast.status == slow.status
     assert abs(fast.fun - slow.fun) <= 1e-9 * abs(slow.fun)
+
+
+def test_a_signal_during_a_kernel_call_raises_the_handlers_exception() -> None:
+    """numba reports an exception raised by a signal handler while it boxes results as a
+    SystemError chained to it; the wrappers re-raise the handler's exception (e.g. Ctrl-C)."""
+
+    def interrupted_kernel(*_args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+
+    with pytest.raises(KeyboardInterrupt):
+        K._call(interrupted_kernel)
+    with pytest.raises(SystemError):  # a SystemError of its own stays one
+        K._call(lambda: (_ for _ in ()).throw(SystemError("other")))

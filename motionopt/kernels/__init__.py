@@ -70,6 +70,23 @@ def _model_arrays(model, gravity: np.ndarray | None) -> tuple:
     )
 
 
+def _call(kernel, *args):
+    """Call a compiled kernel, re-raising what a signal handler raised during the call.
+
+    A Python signal handler (Ctrl-C's KeyboardInterrupt, the CLI's SIGTERM handler) can run in
+    the C-API calls that box a kernel's results; the dispatcher then reports a SystemError
+    ("returned a result with an exception set") chained to the handler's exception. That
+    exception is the one the caller must see.
+    """
+    try:
+        return kernel(*args)
+    except SystemError as exc:
+        cause = exc.__cause__ or exc.__context__
+        if cause is not None and not isinstance(cause, SystemError):
+            raise cause from None
+        raise
+
+
 def _states(*xs: np.ndarray) -> list[np.ndarray]:
     return [np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in xs]
 
@@ -79,7 +96,7 @@ def rnea(model, q, v, a, gravity=None) -> np.ndarray:
     ensure_compiled()
     from .first_order import rnea_kernel
 
-    return rnea_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+    return _call(rnea_kernel, *model_arrays(model, gravity), *_states(q, v, a))
 
 
 def first_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, np.ndarray]:
@@ -87,7 +104,7 @@ def first_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, np.ndar
     ensure_compiled()
     from .first_order import first_order_kernel
 
-    return first_order_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+    return _call(first_order_kernel, *model_arrays(model, gravity), *_states(q, v, a))
 
 
 def vjp(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +112,7 @@ def vjp(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, np.ndarray]:
     ensure_compiled()
     from .reverse import vjp_kernel
 
-    return vjp_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+    return _call(vjp_kernel, *model_arrays(model, gravity), *_states(q, v, a, lam))
 
 
 def weighted_vjp(model, q, v, a, weights, node_weights, gravity=None) -> tuple[np.ndarray, ...]:
@@ -106,7 +123,7 @@ def weighted_vjp(model, q, v, a, weights, node_weights, gravity=None) -> tuple[n
 
     w = np.ascontiguousarray(weights, dtype=float).reshape(-1)
     c = np.ascontiguousarray(node_weights, dtype=float).reshape(-1)
-    return weighted_vjp_kernel(*model_arrays(model, gravity), *_states(q, v, a), w, c)
+    return _call(weighted_vjp_kernel, *model_arrays(model, gravity), *_states(q, v, a), w, c)
 
 
 def first_and_contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:
@@ -114,7 +131,7 @@ def first_and_contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray
     ensure_compiled()
     from .second_order import first_and_contraction_kernel
 
-    return first_and_contraction_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+    return _call(first_and_contraction_kernel, *model_arrays(model, gravity), *_states(q, v, a, lam))
 
 
 def contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:
@@ -123,7 +140,7 @@ def contraction(model, q, v, a, lam, gravity=None) -> tuple[np.ndarray, ...]:
     ensure_compiled()
     from .second_order import contraction_kernel
 
-    return contraction_kernel(*model_arrays(model, gravity), *_states(q, v, a, lam))
+    return _call(contraction_kernel, *model_arrays(model, gravity), *_states(q, v, a, lam))
 
 
 def second_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, ...]:
@@ -131,7 +148,7 @@ def second_derivatives(model, q, v, a, gravity=None) -> tuple[np.ndarray, ...]:
     ensure_compiled()
     from .second_order import second_order_kernel
 
-    return second_order_kernel(*model_arrays(model, gravity), *_states(q, v, a))
+    return _call(second_order_kernel, *model_arrays(model, gravity), *_states(q, v, a))
 
 
 def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature: int) -> np.ndarray:
@@ -147,7 +164,8 @@ def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature
     z = np.zeros((N, n, n))
     qq, vv, qv, aq = (np.ascontiguousarray(b, dtype=float) for b in blocks) if exact else (z, z, z, z)
     c = np.ascontiguousarray
-    return hessian_kernel(
+    return _call(
+        hessian_kernel,
         c(dtau, dtype=float),
         c(beta, dtype=float),
         c(node_weights, dtype=float),
