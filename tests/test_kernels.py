@@ -314,7 +314,7 @@ def test_solves_take_the_same_iterations_with_either_backend(problem_file: str, 
     """Newton to a tight tolerance; BFGS (and the hybrid's BFGS phase) at the paper's 1e-2: over
     its ~80 iterations to 1e-6 the last-bit differences of the two backends (≤ 3e-16 relative in
     J, ∇J) grow into a different path (observed: 85 against 84 iterations on the lift)."""
-    problem = load_problem(ROOT / "robots" / problem_file)
+    problem = load_problem(ROOT / "robots" / problem_file, limits=False)  # the paper's unconstrained problem
     results = {}
     for backend in ref.BACKENDS:
         previous = ref.set_default_backend(backend)
