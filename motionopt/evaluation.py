@@ -90,7 +90,8 @@ class ProblemEvaluation:
             blocks = (s.qq, s.vv, s.qv, s.aq) if exact else None
             H = kernels.banded_hessian(dyn.dtau, b.local, b.node_weights, p.weights, blocks, p.m, Q)
             idx = (p.free[:, None] * n + np.arange(n)).ravel()
-            return H[np.ix_(idx, idx)]
+            H = H[np.ix_(idx, idx)]
+            return H + p.smoothing.hessian if p.smoothing is not None else H
         # ∂τ/∂P on the active points: T[k, i, c, j] = Σ_x ∂τ_i/∂x_j β_x[k, c]
         dx = dyn.dtau.reshape(-1, n, 3, n)
         T = np.einsum("kixj,xkc->kicj", dx, beta).reshape(spans, Q * n, (d + 1) * n)
