@@ -152,7 +152,7 @@ def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
 @pytest.fixture(scope="module")
 def dask_cluster():
     """A LocalCluster on 127.0.0.1: 2 worker processes, 1 thread each, closed after the module."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a dependency: a missing install must fail, not skip
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
         death_timeout=60,  # workers end on their own if this process dies without closing the cluster

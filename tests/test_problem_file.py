@@ -271,7 +271,8 @@ def test_error_line_stays_one_line_for_odd_names(tmp_path):
 
 
 def test_problem_from_dict_of_a_result_reports_the_field(tmp_path, env):
-    spec = dict(RESULT_DOC["problem"], tf=-1.0)
+    # a result file names its URDF relative to itself (robot.source keeps the absolute path)
+    spec = dict(RESULT_DOC["problem"], tf=-1.0, robot=RESULT_DOC["robot"]["source"])
     with pytest.raises(MotionoptError, match="tf must be a positive"):
         problem_from_dict(spec)
 

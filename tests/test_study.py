@@ -107,3 +107,33 @@ def test_joint_units_of_a_robot_with_prismatic_fingers():
     p = MotionProblem(robot, q0, q0 + 0.01, tf=1.0, control_points=5)
     label = describe_minimum(solve(p, "newton", max_iter=0))
     assert label.split()[1::2] == units
+
+
+def test_compare_on_a_limited_problem_keeps_every_method_inside_the_model_limits():
+    """compare on robots/talos_arm_reach.toml with the model's limits (the gripper's position and
+    several velocities bind): every method's motion, rebuilt with scipy's BSpline on a dense grid,
+    stays within the URDF's position and velocity limits read from Pinocchio's model."""
+    from helpers import ROOT
+    from scipy.interpolate import BSpline
+
+    from motionopt.problem_file import load_problem
+
+    problem = load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+    assert problem.limits is not None
+    unlimited = solve(load_problem(ROOT / "robots" / "talos_arm_reach.toml", limits=False), "newton")
+    model = problem.robot.model
+    lo, hi, vmax = model.lowerPositionLimit, model.upperPositionLimit, model.velocityLimit
+    t = np.linspace(0.0, problem.tf, 20 * (problem.m - problem.degree) + 1)
+
+    def worst(result):
+        s = BSpline(problem.basis.knots, result.control_points(), problem.degree)
+        q, v = s(t), s.derivative(1)(t)
+        return max(float(np.max(q - hi)), float(np.max(lo - q))), float(np.max(np.abs(v) / vmax))
+
+    assert worst(unlimited)[0] > 0.1  # the paper's problem leaves the limits: the check can fail
+    results = compare(problem, methods=("newton", "bfgs"), max_iter={"bfgs": 300})
+    for method, r in results.items():
+        over_position, velocity_use = worst(r)
+        assert over_position <= 1e-6 * np.max(hi - lo), method
+        assert velocity_use <= 1.0 + 1e-6, method
+        assert r.fun <= 1.001 * 11.8774, method  # the SLSQP reference of the limited problem
