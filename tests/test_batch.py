@@ -51,6 +51,14 @@ def test_solve_many_takes_tables_and_options():
         assert r.method == "bfgs" and r.grad_norm < 1e-3
 
 
+def test_solve_many_takes_every_solver_option():
+    """The trust-region, stopping-rule and multi-start options reach the workers as solve() takes them."""
+    problems = _problems()[:2]
+    options = dict(method="trust-region", rtol=1e-8, radius=0.5, coarse=0)
+    for r, p in zip(solve_many(problems, workers=1, **options), problems):
+        _same(r, motionopt.solve(p, **options))
+
+
 def test_a_bad_problem_is_recorded_not_fatal():
     table = read_problem_file(LIFT)
     table.pop("solver")

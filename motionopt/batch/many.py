@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor
 from typing import Any
 
 from ..exceptions import MotionoptError
+from ..spec import SolverOptions
 from .executor import WorkerPool, execute
 from .warm import WARM_STARTS, plan_warm_starts
 from .worker import Outcome, Task, build_problem
@@ -14,7 +16,7 @@ from .worker import Outcome, Task, build_problem
 __all__ = ["FAILED", "outcome_to_result", "problem_table", "solve_many"]
 
 FAILED = 5  # status of a problem that could not be solved at all (bad input, a worker that died twice)
-_SOLVE_OPTIONS = ("method", "tol", "max_iter", "line_search", "switch_ratio")
+_SOLVE_OPTIONS = tuple(f.name for f in dataclasses.fields(SolverOptions))  # every option of solve()
 
 
 def problem_table(problem: Any) -> dict[str, Any]:
@@ -69,8 +71,8 @@ def solve_many(
             nearest earlier problem in the inputs that vary (:mod:`motionopt.batch.warm`); the
             same seeds on any number of workers, so the results do not depend on them.
         callback: ``callback(index, result)`` in this process as each result arrives.
-        solver_options: ``method, tol, max_iter, line_search, switch_ratio`` of
-            :func:`motionopt.solve`.
+        solver_options: any field of :class:`~motionopt.spec.SolverOptions` (``method, tol,
+            rtol, max_iter, coarse, …``), as :func:`motionopt.solve` takes them.
 
     A problem that cannot be solved (bad input, a worker process that died twice) does not
     stop the others: its result has ``status = FAILED`` (5), ``x = None`` and the reason in
