@@ -341,7 +341,15 @@ def test_a_signal_during_a_kernel_call_raises_the_handlers_exception() -> None:
         except KeyboardInterrupt as exc:
             raise SystemError("CPUDispatcher returned a result with an exception set") from exc
 
+    def interrupted_while_unpickling(*_args):  # as seen in CI: the handler ran in numba's _numba_unpickle
+        try:
+            interrupted_kernel()
+        except SystemError as exc:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+
     with pytest.raises(KeyboardInterrupt):
         K._call(interrupted_kernel)
+    with pytest.raises(KeyboardInterrupt):
+        K._call(interrupted_while_unpickling)
     with pytest.raises(SystemError):  # a SystemError of its own stays one
         K._call(lambda: (_ for _ in ()).throw(SystemError("other")))

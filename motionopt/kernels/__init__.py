@@ -81,8 +81,12 @@ def _call(kernel, *args):
     try:
         return kernel(*args)
     except SystemError as exc:
+        # the handler's exception may sit under several SystemErrors (numba's own helpers, e.g.
+        # _numba_unpickle, report it the same way): walk the chain down to it
         cause = exc.__cause__ or exc.__context__
-        if cause is not None and not isinstance(cause, SystemError):
+        while isinstance(cause, SystemError):
+            cause = cause.__cause__ or cause.__context__
+        if cause is not None:
             raise cause from None
         raise
 
