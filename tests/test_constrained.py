@@ -179,3 +179,22 @@ def test_locked_joint_outside_its_limits_is_refused_like_q0():
     MotionProblem(pa, q0, q0 + 0.1, allow_outside_limits=True)
     ok = load_robot("panda", lock={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
     MotionProblem(ok, q0, q0 + 0.1)
+
+
+def test_forty_random_talos_goals_converge_within_all_limits():
+    """The batch of robots/talos_arm_batch.toml (qf uniform inside the joint limits): every
+    limited solve converges and the motion holds every limit on an independent dense grid.
+    (Before the merit-optimal slack reset, 23 of the 40 stalled at the iteration cap.)"""
+    from motionopt.batch.config import read_batch
+    from motionopt.batch.worker import build_problem
+
+    batch = read_batch(ROOT / "robots" / "talos_arm_batch.toml")
+    assert len(batch.items) == 40
+    iterations = []
+    for item in batch.items:
+        p = build_problem(item.table)
+        res = motionopt.solve(p, **dict(batch.solver))
+        assert res.success and res.status == 0, (item.table["qf"], res.message)
+        assert_within(p, res)
+        iterations.append(res.nit)
+    assert max(iterations) < 100, iterations

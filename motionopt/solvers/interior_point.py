@@ -14,7 +14,9 @@ consecutive control points, so H_L + GᵀΣG keeps the bandwidth (d + 1)·nv of 
 factorized by banded Cholesky; where it is not positive definite, its negative eigenvalues are
 flipped as in the unconstrained modified Newton. The few via rows enter by a Schur
 complement. Steps keep s, z > 0 (fraction to the boundary 0.99) and are accepted by
-backtracking on the ℓ1 merit φ = s_f J − μ Σ log s + ν ‖g + s‖₁; μ falls superlinearly
+backtracking on the ℓ1 merit φ = s_f J − μ Σ log s + ν ‖g + s‖₁, at every trial point with the
+slacks that minimize it (s = max(−g, μ/ν) on the satisfied rows), so that on a feasible iterate
+φ is the barrier function of the torque rows themselves; μ falls superlinearly
 (μ ← min(0.2 μ, μ^1.5)) once the barrier problem is solved to 10 μ (Fiacco–McCormick, as IPOPT).
 """
 
@@ -283,16 +285,18 @@ def interior_point(
             alpha, accepted = a_s, False
 
             def merit(xt, st, mu=mu, nu=nu):
+                """φ at (xt, st) with the slacks of the satisfied rows reset (:func:`_reset_slacks`)."""
                 evt = evaluate(xt)
                 counts["f"] += 1
                 if not np.isfinite(evt.cost):
-                    return np.inf, evt, None
+                    return np.inf, evt, None, st
                 gt = sysm.values(xt, evt)
-                return sf * evt.cost - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum()), evt, gt
+                st = _reset_slacks(gt, st, mu, nu)
+                return sf * evt.cost - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum()), evt, gt, st
 
             for trial in range(40):
                 xt, st = x + alpha * dx, s + alpha * ds
-                phit, evt, gt = merit(xt, st)
+                phit, evt, gt, st = merit(xt, st)
                 if np.isfinite(phit) and phit <= phi0 + 1e-4 * alpha * min(D, 0.0) + 1e-14 * abs(phi0):
                     accepted = True
                     break
@@ -304,9 +308,9 @@ def interior_point(
                     ds_c = -rp_soc - Gm @ dx_c
                     a_c = _max_step(s, ds_c, tau_f)
                     if a_c >= 0.99 * alpha:
-                        phic, evc, gc = merit(x + a_c * dx_c, s + a_c * ds_c)
+                        phic, evc, gc, sc = merit(x + a_c * dx_c, s + a_c * ds_c)
                         if np.isfinite(phic) and phic <= phi0 + 1e-4 * alpha * min(D, 0.0):
-                            xt, st, evt, gt, y_new, accepted = x + a_c * dx_c, s + a_c * ds_c, evc, gc, y_c, True
+                            xt, st, evt, gt, y_new, accepted = x + a_c * dx_c, sc, evc, gc, y_c, True
                             break
                 alpha *= 0.5
             if not accepted:
@@ -314,7 +318,6 @@ def interior_point(
                 break
             grad_old_L = sf * grad + Gm.T @ (z + a_z * dz) if sub in ("bfgs",) else None
             x, s, ev, g = xt, st, evt, gt
-            s = np.maximum(s, -g)  # slack reset: only lowers the merit
             z = z + a_z * dz
             z = np.clip(z, mu / (1e10 * s), 1e10 * mu / s)
             y = y_new
@@ -348,6 +351,19 @@ def interior_point(
         best_violation_x=best[2],
         g=g,
     )
+
+
+def _reset_slacks(g: np.ndarray, s: np.ndarray, mu: float, nu: float) -> np.ndarray:
+    """The slacks that minimize the merit at a given x: for each satisfied row (g < 0),
+    argmin_{s>0} −μ log s + ν |g + s| = max(−g, μ/ν); a violated row keeps its slack.
+
+    Without this reset the slack of a torque row drifts from −g(x) as the step moves along the
+    curved torque surface; ν ‖g + s‖₁ then grows as α², and with the large ν an infeasible start
+    leaves behind, the line search shrinks every step to ~1e-3 (the barrier loop stalls at
+    μ = 0.1). With it, a feasible iterate has g + s = 0 on every row and the merit is the barrier
+    function J − μ Σ log(−g(x)) itself.
+    """
+    return np.where(g < 0, np.maximum(-g, mu / nu), s)
 
 
 def _max_step(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
