@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pinocchio as pin
 import pytest
-from helpers import ROOT
+from helpers import ROOT, lift
 from scipy.interpolate import BSpline
 from scipy.optimize import linprog
 
@@ -198,3 +198,15 @@ def test_forty_random_talos_goals_converge_within_all_limits():
         assert_within(p, res)
         iterations.append(res.nit)
     assert max(iterations) < 100, iterations
+
+
+def test_start_far_over_the_torque_limits_converges_within_them():
+    """The 2-link lift in 1 s with torque limits 16 / 6 N·m: the linear initial guess needs about
+    six times the elbow's limit; the solve still ends converged and inside every limit."""
+    p = lift(tf=1.0, limits={"torque": {"shoulder": 16.0, "elbow": 6.0}})
+    start = independent_use(p, p.initial_guess(), p.limits)
+    assert start["torque"] > 5
+    res = motionopt.solve(p)
+    assert res.success and res.status == 0, res.message
+    use = assert_within(p, res)
+    assert use["torque"] > 0.999  # the limit binds

@@ -11,9 +11,9 @@ With slacks g + s = 0, s > 0, duals z ≥ 0 and the barrier parameter μ, each i
 
 (Nocedal & Wright, §19.2; r_p = g + s). Each constraint row touches at most d + 1
 consecutive control points, so H_L + GᵀΣG keeps the bandwidth (d + 1)·nv of ∇²J and is
-factorized by banded Cholesky; where it is not positive definite, its negative eigenvalues are
-flipped as in the unconstrained modified Newton. The few via rows enter by a Schur
-complement. Steps keep s, z > 0 (fraction to the boundary 0.99) and are accepted by
+factorized by banded Cholesky; where it is not positive definite, a multiple of the identity is
+added, the smallest of a geometric sequence that makes it so (IPOPT's inertia correction). The
+few via rows enter by a Schur complement. Steps keep s, z > 0 (fraction to the boundary 0.99) and are accepted by
 backtracking on the ℓ1 merit φ = s_f J − μ Σ log s + ν ‖g + s‖₁, at every trial point with the
 slacks that minimize it (s = max(−g, μ/ν) on the satisfied rows), so that on a feasible iterate
 φ is the barrier function of the torque rows themselves; μ falls superlinearly
@@ -105,25 +105,31 @@ class _System:
         return self.torque.multipliers(nu)
 
 
-def _factorize(K: np.ndarray, bandwidth: int, scale: float):
-    """``(solve, modified)``: ``solve(rhs)`` applies K̃⁻¹ for the modified matrix K̃: banded
-    Cholesky where K is positive definite, else K's eigenvalues flipped, |λ|, and floored at
-    1e-6·``scale`` (the size of H_L, not of the barrier terms, whose entries grow as μ → 0 and
-    would otherwise set the floor)."""
+def _factorize(K: np.ndarray, bandwidth: int, scale: float, last: float):
+    """``(solve, shift)``: banded Cholesky of K + δ·scale·I with the smallest δ of the sequence
+    IPOPT's inertia correction tries (Wächter & Biegler 2006, §3.1): δ = 0 first, then from
+    1e-4 (or a third of the last δ) up by ×100 (×8 after a previous shift) until positive definite."""
     n = K.shape[0]
     bw = min(bandwidth, n - 1)
     ab = np.zeros((bw + 1, n))
     for k in range(bw + 1):
         ab[k, : n - k] = np.diagonal(K, -k)
-    try:
-        c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
-        if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
-            return (lambda rhs: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), False
-    except np.linalg.LinAlgError:
-        pass
-    w, U = np.linalg.eigh(K)
-    w = np.maximum(np.abs(w), max(1e-6 * scale, np.finfo(float).tiny))
-    return (lambda rhs: U @ ((U.T @ rhs) / (w[:, None] if rhs.ndim == 2 else w))), True
+    delta = 0.0
+    while True:
+        if delta:
+            ab[0] = np.diagonal(K) + delta * scale
+        try:
+            c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
+            if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
+                return (lambda rhs, c=c: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), delta
+        except np.linalg.LinAlgError:
+            pass
+        if delta == 0.0:
+            delta = 1e-4 if last == 0.0 else max(1e-20, last / 3)
+        else:
+            delta *= 100.0 if last == 0.0 else 8.0
+        if delta > 1e40:
+            raise np.linalg.LinAlgError("no shift makes the Newton matrix positive definite")
 
 
 def interior_point(
@@ -140,6 +146,7 @@ def interior_point(
     callback=None,
     gap_tol: float | None = None,
     feas_tol: float = 1e-9,
+    mu0: float = MU0,
 ) -> IPMResult:
     """Run the interior-point iterations from ``x0``.
 
@@ -167,13 +174,13 @@ def interior_point(
         return IPMResult(x=x, z=np.zeros(0), y=np.zeros(0), converged=False, status="not_finite", nit=0,
                          violation=np.inf, kkt=np.inf, history={"iteration": [0], "fun": [float(ev.cost)],
                          "grad_norm": [np.inf], "step": [0.0], "time": [0.0], "method": [hessian],
-                         "hessian_modified": [False], "mu": [MU0], "violation": [np.inf]}, nfev=1, njev=1,
+                         "hessian_modified": [False], "mu": [mu0], "violation": [np.inf]}, nfev=1, njev=1,
                          best_violation_x=x)  # fmt: skip
     sf = min(1.0, 100.0 / max(np.max(np.abs(grad)), 1e-300))
     g = sysm.values(x, ev)
     p = g.size
     s = np.maximum(-g, 1e-2)
-    mu = MU0
+    mu = mu0
     z = mu / s
     y = np.zeros(E.shape[0])
     nu = 1.0
@@ -193,7 +200,7 @@ def interior_point(
             callback({k: v[-1] for k, v in hist.items()})
 
     Gm = sysm.jacobian(ev) if p else sp.csr_matrix((0, x.size))
-    it, alpha, modified = 0, 0.0, False
+    it, alpha, modified, shift = 0, 0.0, False, 0.0
     try:
         while True:
             J = ev.cost
@@ -254,7 +261,8 @@ def interior_point(
             if not np.all(np.isfinite(K)) or not np.all(np.isfinite(rt)):
                 status = "not_finite"
                 break
-            solve, modified = _factorize(K, bw, hscale)
+            solve, shift = _factorize(K, bw, hscale, shift)
+            modified = shift > 0
             V = solve(E.T) if E.shape[0] else None
 
             def step(rt, V=V, solve=solve, x=x, y=y):
