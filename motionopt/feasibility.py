@@ -12,7 +12,6 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 from .constraints import derivative_matrix
 from .dynamics import rnea
@@ -131,6 +130,8 @@ def _feasible_lp(problem, j: int, limits: Limits, factor: float) -> bool:
         return True
     lo, hi = limits.lower[j], limits.upper[j]
     bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)] * free.size
+    import scipy.optimize  # here: slow to import, and only this bound needs it
+
     res = scipy.optimize.linprog(
         np.zeros(free.size), A_ub=np.vstack(A), b_ub=np.concatenate(b), bounds=bounds, method="highs"
     )

@@ -2,7 +2,10 @@
 their time derivatives, and Gauss–Legendre quadrature nodes on the knot spans.
 
 Control points are ``P: (m, nv)``; basis matrices are ``(N, m)`` (time samples first).
-The basis comes from :class:`scipy.interpolate.BSpline`.
+The basis is evaluated by the Cox–de Boor recursion (de Boor, *A Practical Guide to
+Splines*, ch. X; its derivative formula ch. X (12)), in numpy: importing
+``scipy.interpolate`` cost a command-line run a tenth of its start-up. The tests check it
+against :class:`scipy.interpolate.BSpline`.
 """
 
 from __future__ import annotations
@@ -10,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import BSpline
 
 __all__ = ["SplineBasis"]
 
@@ -46,7 +48,6 @@ class SplineBasis:
         d, m = self.degree, self.m
         interior = np.linspace(0.0, self.tf, m - d + 1)
         self.knots = np.concatenate((np.zeros(d), interior, np.full(d, self.tf)))
-        self._spline = BSpline(self.knots, np.eye(m), d, extrapolate=False)
         x, w = np.polynomial.legendre.leggauss(self.quadrature)
         a, b = interior[:-1, None], interior[1:, None]
         self.nodes = (0.5 * (b - a) * x + 0.5 * (a + b)).ravel()
@@ -63,13 +64,47 @@ class SplineBasis:
         return self.m - self.degree
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Basis and its first two derivatives at times ``t: (T,)`` in [0, tf], each ``(T, m)``."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.tf)
-        out = []
-        for nu in range(3):
-            if nu > self.degree:
-                out.append(np.zeros((t.size, self.m)))
-            else:
-                spline = self._spline if nu == 0 else self._spline.derivative(nu)
-                out.append(np.nan_to_num(spline(t)))
-        return out[0], out[1], out[2]
+        """Basis and its first two derivatives at times ``t: (T,)`` in [0, tf], each ``(T, m)``.
+
+        Times outside [0, tf] are clipped to it. At an interior knot the span to the right is
+        used (the convention of ``scipy.interpolate.BSpline``), at ``tf`` the last span.
+        """
+        t = np.clip(np.asarray(t, dtype=float).reshape(-1), 0.0, self.tf)
+        return _basis(self.knots, self.degree, self.m, t)
+
+
+def _basis(knots: np.ndarray, d: int, m: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(B, dB, ddB)`` of the ``m`` B-splines of degree ``d`` on ``knots`` at ``t (T,)``, each ``(T, m)``.
+
+    Cox–de Boor: N_{i,0} is the indicator of [u_i, u_{i+1}); N_{i,k} = ω_{i,k} N_{i,k-1} +
+    (1 − ω_{i+1,k}) N_{i+1,k-1} with ω_{i,k} = (t − u_i)/(u_{i+k} − u_i); and for the
+    derivatives N⁽ᵛ⁾_{i,k} = k (N⁽ᵛ⁻¹⁾_{i,k-1}/(u_{i+k} − u_i) − N⁽ᵛ⁻¹⁾_{i+1,k-1}/(u_{i+k+1} − u_{i+1})),
+    a term with a zero denominator (repeated knots) being zero.
+    """
+    K = knots.size
+    span = np.clip(np.searchsorted(knots, t, side="right") - 1, d, m - 1)
+    level = np.zeros((t.size, K - 1))
+    level[np.arange(t.size), span] = 1.0
+    levels = [level]  # levels[k]: (T, K - 1 - k), the degree-k functions
+    inv = [None]  # inv[k] = (1/(u_{i+k} − u_i), 1/(u_{i+k+1} − u_{i+1})), 0 where the span is empty
+    for k in range(1, d + 1):
+        width = knots[k:] - knots[: K - k]  # u_{j+k} − u_j, j = 0 … K − 1 − k
+        with np.errstate(divide="ignore"):
+            a = np.where(width > 0.0, 1.0 / width, 0.0)
+        inv.append((a[:-1], a[1:]))
+        prev = levels[-1]
+        a0, a1 = inv[k]
+        levels.append(
+            (t[:, None] - knots[: K - 1 - k]) * a0 * prev[:, :-1] + (knots[k + 1 : K] - t[:, None]) * a1 * prev[:, 1:]
+        )
+
+    def derivative(nu: int, k: int) -> np.ndarray:
+        if nu == 0:
+            return levels[k]
+        if nu > k:
+            return np.zeros((t.size, K - 1 - k))
+        lower = derivative(nu - 1, k - 1)
+        a0, a1 = inv[k]
+        return k * (a0 * lower[:, :-1] - a1 * lower[:, 1:])
+
+    return derivative(0, d), derivative(1, d), derivative(2, d)

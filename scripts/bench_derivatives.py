@@ -18,7 +18,8 @@ before anything is timed. A last section measures the kernels' cold compile (fre
 subprocess) and a warm start (cached kernels: import + load + first call), with --compile.
 
 Usage: python scripts/bench_derivatives.py [--quick] [--robots ...] [--samples 1 10 100 1000]
-                                           [--backend numba|numpy] [--compile] [--markdown OUT.md]
+                                           [--backend numba|numpy] [--compile] [--compile-only]
+                                           [--markdown OUT.md]
 """
 
 from __future__ import annotations
@@ -268,8 +269,29 @@ print(time.perf_counter() - t0, cache.status()["compiled"])
 """
 
 
+CLI_PROBLEM = "robots/talos_arm_reach.toml"
+CLI_STARTS = 7
+
+
+def cli_first_iteration(env: dict, tmp: str, extra: tuple[str, ...] = ()) -> float:
+    """Seconds from launching ``motionopt optimize CLI_PROBLEM`` (a fresh process) to the moment its
+    iteration-0 log line arrives on the pipe."""
+    import subprocess
+
+    cmd = [sys.executable, "-m", "motionopt", "optimize", str(ROOT / CLI_PROBLEM), "-o", f"{tmp}/cli.json", *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=tmp)
+    first = math.nan
+    for line in proc.stdout:
+        if math.isnan(first) and line.split()[:1] == ["0"]:
+            first = time.perf_counter() - t0
+    proc.wait()
+    return first
+
+
 def compile_times() -> list[str]:
-    """Cold compile of every kernel (fresh NUMBA_CACHE_DIR) and a warm start, each in a fresh process [s]."""
+    """Cold compile of every kernel (fresh NUMBA_CACHE_DIR) and a warm start, each in a fresh process [s];
+    then the warm CLI start to its first iteration (median of CLI_STARTS launches, limits on and off)."""
     import subprocess
     import tempfile
 
@@ -278,13 +300,24 @@ def compile_times() -> list[str]:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
         for what in ("cold (compile)", "warm (load)"):
             t0 = time.perf_counter()
+            c0 = os.times()
             res = subprocess.run([sys.executable, "-c", _COMPILE_SCRIPT], env=env, capture_output=True, text=True)
             wall = time.perf_counter() - t0
+            c1 = os.times()
+            cpu = (c1.children_user + c1.children_system) - (c0.children_user + c0.children_system)
             inner, compiled = res.stdout.split()
             out.append(
                 f"kernels {what}: {float(inner):.2f} s inside the process (import motionopt + "
-                f"ensure_compiled), {wall:.2f} s process wall time; compiled={compiled}"
+                f"ensure_compiled), {wall:.2f} s process wall time, {cpu:.2f} s CPU; compiled={compiled}"
             )
+        for label, extra in (("limits on (the file's default)", ()), ("--no-limits", ("--no-limits",))):
+            times = [cli_first_iteration(env, tmp, extra) for _ in range(CLI_STARTS)]
+            out.append(
+                f"warm CLI start, `motionopt optimize {CLI_PROBLEM}` {label}: iteration 0 printed after "
+                f"{statistics.median(times):.2f} s (median of {CLI_STARTS}; min {min(times):.2f}, max {max(times):.2f})"
+            )
+    load = os.getloadavg()
+    out.append(f"load average after the compile section: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (1/5/15 min)")
     return out
 
 
@@ -309,7 +342,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     parser.add_argument("--backend", choices=dynamics.BACKENDS, default=dynamics.default_backend())
     parser.add_argument("--compile", action="store_true", help="also time a cold compile and a warm start")
+    parser.add_argument("--compile-only", action="store_true", help="only the compile and start-up section")
     args = parser.parse_args(argv)
+    if args.compile_only:
+        print(machine() + "\n" + "\n".join(compile_times()))
+        return
     samples = args.samples or ([10, 200] if args.quick else SAMPLES)
     min_time, min_repeats = (0.02, 3) if args.quick else (0.2, 5)
     command = "python " + " ".join(shlex.quote(x) for x in [os.path.relpath(sys.argv[0], ROOT), *sys.argv[1:]])

@@ -76,8 +76,10 @@ CROC_TOL = 1e-8
 
 
 def load(name: str) -> motionopt.MotionProblem:
+    """The problem file's problem with limits off (the paper's unconstrained problem, which every
+    comparator here solves; limits are on by default since the limits were added)."""
     path = Path(PROBLEMS.get(name, name))
-    return motionopt.load_problem(path if path.is_absolute() else ROOT / path)
+    return motionopt.load_problem(path if path.is_absolute() else ROOT / path, limits=False)
 
 
 # --- (2), (3): the glue a user writes today with Pinocchio -----------------------------------------

@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     ensure_compiled()
     path = Path(args.problem)
-    problem = load_problem(path if path.is_absolute() else ROOT / path)
+    problem = load_problem(path if path.is_absolute() else ROOT / path, limits=False)  # the paper's problem
     rows = {b: profile(problem, b, args.repeats) for b in dynamics.BACKENDS}
     N = problem.basis.nodes.size
     head = f"{problem!r}, N = {N} nodes; medians of {args.repeats} runs [ms]"

@@ -198,6 +198,35 @@ def test_cache_is_warm_after_compiling() -> None:
     assert kcache.cache_is_warm()
 
 
+def test_wrappers_call_the_one_compiled_signature() -> None:
+    """Every public wrapper, fed the (read-only) arrays of a real RecursionModel and read-only,
+    strided or integer states, calls its kernel with the signature ensure_compiled builds:
+    no kernel compiles a second time on its first real call."""
+    kcache.ensure_compiled(load_all=True)
+    before = {k.__name__: list(k.signatures) for k in kcache.kernels()}
+    assert all(len(sig) == 1 for sig in before.values()), before
+    robot, model = loaded("talos_arm")
+    assert not model.mass.flags.writeable  # the case that matters: the model is immutable
+    q, v, a = make_states(robot, seed=7, N=6)
+    q.flags.writeable = False
+    v = np.asfortranarray(np.tile(v, (1, 2))[:, ::2])  # strided, not C-contiguous
+    lam = np.ones(q.shape, dtype=np.int64)
+    K.rnea(model, q, v, a)
+    K.rnea(model, q, v, a, gravity=np.zeros(6))
+    _, dtau = K.first_derivatives(model, q, v, a)
+    K.vjp(model, q, v, a, lam)
+    K.weighted_vjp(model, q, v, a, np.ones(robot.nv), np.ones(len(q)))
+    K.contraction(model, q, v, a, lam)
+    blocks = K.first_and_contraction(model, q, v, a, lam)[1:]
+    K.second_derivatives(model, q, v, a)
+    beta = np.ones((3, len(q), 4))
+    beta.flags.writeable = False
+    for b in (None, blocks):
+        K.banded_hessian(dtau, beta, np.ones(len(q)), np.ones(robot.nv), b, m=len(q) + 3, quadrature=1)
+    after = {k.__name__: list(k.signatures) for k in kcache.kernels()}
+    assert after == before
+
+
 _READ_ONLY_SCRIPT = """
 import numpy as np
 from motionopt.kernels.first_order import rnea_kernel

@@ -195,3 +195,17 @@ def test_matches_scipy_design_matrix_at_random_times():
     t = _random_times(b, 30, seed=4)
     ref = BSpline.design_matrix(t, b.knots, b.degree).toarray()
     np.testing.assert_allclose(b.evaluate(t)[0], ref, atol=1e-14)
+
+
+def test_matches_scipy_bspline_and_its_derivatives_at_times_and_knots(basis):
+    """The Cox–de Boor evaluation against scipy's BSpline and its derivative splines, at
+    random times and at every knot (the right-hand span at an interior knot, the last at tf;
+    a degree-2 basis has a jump of its second derivative there)."""
+    from scipy.interpolate import BSpline
+
+    t = np.concatenate((_random_times(basis, 40, seed=8), basis.knots))
+    spline = BSpline(basis.knots, np.eye(basis.m), basis.degree, extrapolate=False)
+    spacing = basis.tf / basis.spans
+    for nu, ours in enumerate(basis.evaluate(t)):
+        ref = np.zeros_like(ours) if nu > basis.degree else (spline if nu == 0 else spline.derivative(nu))(t)
+        np.testing.assert_allclose(ours, np.nan_to_num(ref), rtol=0, atol=1e-12 / spacing**nu)

@@ -49,24 +49,35 @@ def model_arrays(model, gravity: np.ndarray | None = None) -> tuple:
     return _model_arrays(model, gravity)
 
 
+def _arg(x, dtype=float) -> np.ndarray:
+    """``x`` as a C-contiguous, writeable array of ``dtype`` (a copy only when needed).
+
+    The kernels are compiled for exactly one signature, that of :func:`.cache._call_all`
+    (writeable C arrays). numba types a read-only array differently (``readonly array``),
+    and the RecursionModel's arrays are read-only: passed as they are, each kernel would
+    compile a second time on its first real call.
+    """
+    return np.require(x, dtype, ("C", "W"))
+
+
 def _model_arrays(model, gravity: np.ndarray | None) -> tuple:
-    m = np.ascontiguousarray(model.mass, dtype=float)
+    m = _arg(model.mass)
     lever = np.asarray(model.lever, dtype=float)
     Ic = np.asarray(model.rotational_inertia, dtype=float)
     ll = np.einsum("ki,ki->k", lever, lever)
     Io_loc = Ic + m[:, None, None] * (ll[:, None, None] * np.eye(3) - lever[:, :, None] * lever[:, None, :])
     g = model.gravity if gravity is None else gravity
     return (
-        np.ascontiguousarray(model.parents, dtype=np.int64),
-        np.ascontiguousarray(model.joint_type, dtype=np.int64),
-        np.ascontiguousarray(model.axis, dtype=float),
-        np.ascontiguousarray(model.placement_rotation, dtype=float),
-        np.ascontiguousarray(model.placement_translation, dtype=float),
+        _arg(model.parents, np.int64),
+        _arg(model.joint_type, np.int64),
+        _arg(model.axis),
+        _arg(model.placement_rotation),
+        _arg(model.placement_translation),
         m,
-        np.ascontiguousarray(m[:, None] * lever),
-        np.ascontiguousarray(Io_loc),
-        np.ascontiguousarray(model.armature, dtype=float),
-        np.ascontiguousarray(g, dtype=float).reshape(6),
+        _arg(m[:, None] * lever),
+        _arg(Io_loc),
+        _arg(model.armature),
+        _arg(np.asarray(g, dtype=float).reshape(6)),
     )
 
 
@@ -92,7 +103,7 @@ def _call(kernel, *args):
 
 
 def _states(*xs: np.ndarray) -> list[np.ndarray]:
-    return [np.ascontiguousarray(np.atleast_2d(x), dtype=float) for x in xs]
+    return [_arg(np.atleast_2d(x)) for x in xs]
 
 
 def rnea(model, q, v, a, gravity=None) -> np.ndarray:
@@ -125,8 +136,8 @@ def weighted_vjp(model, q, v, a, weights, node_weights, gravity=None) -> tuple[n
     ensure_compiled()
     from .reverse import weighted_vjp_kernel
 
-    w = np.ascontiguousarray(weights, dtype=float).reshape(-1)
-    c = np.ascontiguousarray(node_weights, dtype=float).reshape(-1)
+    w = _arg(np.reshape(weights, -1))
+    c = _arg(np.reshape(node_weights, -1))
     return _call(weighted_vjp_kernel, *model_arrays(model, gravity), *_states(q, v, a), w, c)
 
 
@@ -166,14 +177,13 @@ def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature
     N, n = dtau.shape[:2]
     exact = blocks is not None
     z = np.zeros((N, n, n))
-    qq, vv, qv, aq = (np.ascontiguousarray(b, dtype=float) for b in blocks) if exact else (z, z, z, z)
-    c = np.ascontiguousarray
+    qq, vv, qv, aq = (_arg(b) for b in blocks) if exact else (z, z, z, z)
     return _call(
         hessian_kernel,
-        c(dtau, dtype=float),
-        c(beta, dtype=float),
-        c(node_weights, dtype=float),
-        c(weights, dtype=float),
+        _arg(dtau),
+        _arg(beta),
+        _arg(node_weights),
+        _arg(weights),
         qq,
         vv,
         qv,

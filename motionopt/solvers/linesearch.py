@@ -20,8 +20,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import line_search as scipy_line_search
-from scipy.optimize import minimize_scalar
 
 from ..spec import LINE_SEARCHES, WOLFE_C1, WOLFE_C2
 
@@ -73,6 +71,8 @@ def _exact(f, x, d, f0, alpha0, max_evals=60) -> LineSearchResult:
     if not phi(c) >= phi(b):  # unbounded decrease within the evaluation budget: take the best seen
         best = min(phi_cache, key=phi_cache.get)
         return LineSearchResult(best, phi_cache[best], None, True)
+    from scipy.optimize import minimize_scalar  # here: scipy.optimize is slow to import
+
     minimize_scalar(phi, bracket=(a, b, c), method="brent", options={"xtol": 1e-6, "maxiter": 40})
     best = min(phi_cache, key=phi_cache.get)  # Brent's answer is among the evaluated points
     if best == 0.0:
@@ -81,6 +81,8 @@ def _exact(f, x, d, f0, alpha0, max_evals=60) -> LineSearchResult:
 
 
 def _wolfe(f, grad, x, d, f0, g0, alpha0, c2) -> LineSearchResult:
+    from scipy.optimize import line_search as scipy_line_search  # here: scipy.optimize is slow to import
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         alpha, _, _, f_new, _, g_new = scipy_line_search(

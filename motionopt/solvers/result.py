@@ -16,7 +16,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from ..resultfile import save_result
 from ..spec import SAMPLES
@@ -54,7 +53,32 @@ def status_message(status: int, **fields) -> str:
     return MESSAGES[status].format(**fields)
 
 
-class SolveResult(OptimizeResult):
+class AttributeDict(dict):
+    """A dict whose keys are also attributes, as scipy's ``OptimizeResult`` (which it mirrors
+    without importing ``scipy.optimize``: that import cost a command-line run a tenth of its
+    start-up)."""
+
+    def __getattr__(self, name: str):
+        try:
+            return self[name]
+        except KeyError as exc:
+            raise AttributeError(name) from exc
+
+    __setattr__ = dict.__setitem__
+    __delattr__ = dict.__delitem__
+
+    def __dir__(self) -> list:
+        return list(self.keys())
+
+    def __repr__(self) -> str:
+        first = ("message", "success", "status", "fun", "x", "nit")
+        keys = [k for k in first if k in self] + [k for k in self if k not in first]
+        width = max((len(k) for k in keys), default=0)
+        body = "\n".join(f"{k:>{width}}: {self[k]!r}".replace("\n", "\n" + " " * (width + 2)) for k in keys)
+        return body or f"{type(self).__name__}()"
+
+
+class SolveResult(AttributeDict):
     """Result of :func:`motionopt.solve`.
 
     Attributes (scipy's): ``x, fun, jac, success, status, message, nit, nfev, njev, nhev``.
