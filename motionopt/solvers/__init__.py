@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..exceptions import MotionoptError
 from ..problem import MotionProblem
@@ -34,6 +34,18 @@ from .steepest import Steepest
 from .trust_region import run_trust_region
 
 __all__ = ["METHODS", "Objective", "SolveResult", "SolverOptions", "newton_direction", "solve", "to_banded"]
+
+
+_BLAS: list[ThreadpoolController] = []
+
+
+def single_threaded_blas():
+    """A context in which BLAS runs one thread (:mod:`threadpoolctl`). The controller, which
+    finds the loaded BLAS libraries (≈ 0.35 ms, a few percent of a 7-dof Newton solve), is
+    made once per process, on first use: after numpy and scipy.linalg are loaded."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 def _direction(options: SolverOptions, objective: Objective) -> Direction:
@@ -110,7 +122,7 @@ def solve(
     if getattr(problem, "constrained", False):  # joint limits or via points: the interior-point method
         return solve_limited(problem, options, x0=x, callback=callback)
     objective = Objective(problem)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_threaded_blas():
         if options.method == "trust-region":
             return run_trust_region(objective, options, x, callback, own_start=x0 is None)
         return run(objective, _direction(options, objective), options, x, callback)
