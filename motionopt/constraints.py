@@ -178,18 +178,28 @@ class LinearConstraints:
         return cls.stack(parts, problem.size), problems
 
 
+def local_columns(problem, span: np.ndarray) -> np.ndarray:
+    """``(T, (d + 1)·nv)``: for points in knot spans ``span (T,)``, the index in x of each entry
+    of the local block (control points span … span + d, joint-major within a point); a fixed
+    control point's entries get the index ``problem.size`` (a dummy slot past the end)."""
+    n, d = problem.nv, problem.degree
+    col = _free_column(problem)[span[:, None] + np.arange(d + 1)]  # (T, d+1)
+    idx = col[:, :, None] * n + np.arange(n)
+    return np.where(col[:, :, None] >= 0, idx, problem.size).reshape(span.size, (d + 1) * n)
+
+
+def scatter_blocks(size: int, cols: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """Σ_t blocks[t] added at rows and columns ``cols[t]`` of a ``(size, size)`` matrix; entries
+    at index ``size`` (fixed control points) are dropped. ``cols (T, w)``, ``blocks (T, w, w)``."""
+    idx = (cols[:, :, None] * (size + 1) + cols[:, None, :]).ravel()
+    full = np.bincount(idx, weights=blocks.ravel(), minlength=(size + 1) ** 2).reshape(size + 1, size + 1)
+    return full[:size, :size]
+
+
 def _spans_to_matrix(problem, span: np.ndarray, blocks: np.ndarray) -> np.ndarray:
     """Sum per-point blocks ``(T, (d+1)n, (d+1)n)`` on control points span … span + d into the
     ``(size, size)`` matrix on the free control points."""
-    n, d, m = problem.nv, problem.degree, problem.m
-    w = (d + 1) * n
-    per_span = np.zeros((m - d, w, w))
-    np.add.at(per_span, span, blocks)
-    H = np.zeros((m * n, m * n))
-    for s in np.unique(span):
-        H[s * n : s * n + w, s * n : s * n + w] += per_span[s]
-    idx = (problem.free[:, None] * n + np.arange(n)).ravel()
-    return H[np.ix_(idx, idx)]
+    return scatter_blocks(problem.size, local_columns(problem, span), blocks)
 
 
 def second_order_term(problem, dyn: DynamicsEvaluation, lam: np.ndarray, span: np.ndarray, beta: np.ndarray):
@@ -229,7 +239,6 @@ class TorqueConstraints:
         self.extra = np.unique(np.asarray(extra, dtype=float))
         self.node_span, self.node_beta = problem.basis.span, problem.basis.local
         self.extra_span, self.extra_beta = local_basis(problem, self.extra)
-        self._col = _free_column(problem)
 
     @property
     def active(self) -> bool:
@@ -258,23 +267,29 @@ class TorqueConstraints:
         tau = tau_nodes if dyn_extra is None else np.concatenate((tau_nodes, dyn_extra.tau))
         return tau[:, self.joints].ravel()
 
-    def _jacobian_part(self, dtau: np.ndarray, span, beta) -> sp.csr_matrix:
-        n, d, p = self.problem.nv, self.problem.degree, self.problem
-        T = np.einsum("kixj,xkc->kicj", dtau.reshape(-1, n, 3, n)[:, self.joints], beta)  # (K, nl, d+1, n)
-        K, nl = T.shape[:2]
-        cp = span[:, None] + np.arange(d + 1)  # (K, d+1) control point indices
-        free_col = self._col[cp]  # (K, d+1)
-        rows = np.broadcast_to((np.arange(K)[:, None] * nl + np.arange(nl))[:, :, None, None], T.shape)
-        cols = free_col[:, None, :, None] * n + np.arange(n)
-        keep = np.broadcast_to(free_col[:, None, :, None] >= 0, T.shape)
-        return sp.csr_matrix((T[keep], (rows[keep], np.broadcast_to(cols, T.shape)[keep])), shape=(K * nl, p.size))
+    def local_jacobian(
+        self, dyn_nodes: DynamicsEvaluation, dyn_extra: DynamicsEvaluation | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """∂τ_i(t_k)/∂x in blocks: ``T (K, n_limited, (d + 1)·nv)``, the derivative of the limited
+        torques at check time k with respect to its d + 1 control points (∂τ/∂q B + ∂τ/∂q̇ Ḃ +
+        ∂τ/∂q̈ B̈), and ``cols (K, (d + 1)·nv)``, their indices in x (:func:`local_columns`)."""
+        n = self.problem.nv
+        parts = [(dyn_nodes.dtau, self.node_span, self.node_beta)]
+        if dyn_extra is not None:
+            parts.append((dyn_extra.dtau, self.extra_span, self.extra_beta))
+        T = [np.einsum("kixj,xkc->kicj", dt.reshape(-1, n, 3, n)[:, self.joints], b) for dt, _, b in parts]
+        T = np.concatenate([t.reshape(t.shape[0], t.shape[1], -1) for t in T])
+        cols = np.concatenate([local_columns(self.problem, span) for _, span, _ in parts])
+        return T, cols
 
     def jacobian(self, dyn_nodes: DynamicsEvaluation, dyn_extra: DynamicsEvaluation | None) -> sp.csr_matrix:
         """∂τ_i(t_k)/∂x ``(K · n_limited, size)``, sparse, rows as in :meth:`values`."""
-        parts = [self._jacobian_part(dyn_nodes.dtau, self.node_span, self.node_beta)]
-        if dyn_extra is not None:
-            parts.append(self._jacobian_part(dyn_extra.dtau, self.extra_span, self.extra_beta))
-        return sp.vstack(parts).tocsr()
+        T, cols = self.local_jacobian(dyn_nodes, dyn_extra)
+        K, nl, _ = T.shape
+        rows = np.broadcast_to(np.arange(K * nl).reshape(K, nl, 1), T.shape)
+        c = np.broadcast_to(cols[:, None, :], T.shape)
+        keep = c < self.problem.size
+        return sp.csr_matrix((T[keep], (rows[keep], c[keep])), shape=(K * nl, self.problem.size))
 
     def multipliers(self, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Row multipliers ``(K · n_limited,)`` → λ ``(N, nv)`` at the nodes and ``(E, nv)`` at the

@@ -184,3 +184,38 @@ def test_lagrangian_hessian(name):
     fd = np.column_stack([(grad_lagrangian(x + h * e) - grad_lagrangian(x - h * e)) / (2 * h) for e in np.eye(p.size)])
     np.testing.assert_allclose(H, fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(fd)))
     np.testing.assert_allclose(H, H.T, atol=1e-9 * np.max(np.abs(H)))
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_interior_point_rows_products_against_finite_differences_of_pinocchio(name):
+    """The block form of the row Jacobian G (linear rows, ± torque rows at the nodes and at
+    extra check times, fixed boundary points dropped): G Δx, Gᵀ z and Gᵀ diag(σ) G against the
+    matrix of central differences of the rows computed from Pinocchio's rnea."""
+    from motionopt.solvers.constrained import _Evaluation
+    from motionopt.solvers.ipm_system import RowSystem
+
+    robot = load_robot(name)
+    limits = Limits.from_model(robot, acceleration={n: 4.0 for n in robot.joint_names})
+    p = problem_for(name, limits=limits)
+    lin, _ = LinearConstraints.from_limits(p, limits)
+    tq = TorqueConstraints(p, limits, [0.123, 0.777, 1.4])
+    rows = RowSystem(p, lin, tq)
+    x = p.initial_guess() + RNG.normal(scale=0.2, size=p.size)
+
+    def g(x):
+        P = p.control_points(x)
+        B, dB, ddB = p.basis.evaluate(tq.times)
+        u = pin_tau(robot, B @ P, dB @ P, ddB @ P)[:, tq.joints].ravel() / rows.tau_scale
+        return np.concatenate([rows.G_lin @ x + rows.h_lin, u - 1, -u - 1])
+
+    np.testing.assert_allclose(rows.values(x, _Evaluation(p, tq, x)), g(x), rtol=1e-10, atol=1e-10)
+    h = 1e-6
+    G = np.column_stack([(g(x + h * e) - g(x - h * e)) / (2 * h) for e in np.eye(p.size)])
+    Gm = rows.jacobian(_Evaluation(p, tq, x))
+    assert Gm.shape == G.shape and rows.n_lin > 0 and rows.n_t > 0
+    dx, z, sigma = RNG.normal(size=p.size), RNG.random(G.shape[0]), RNG.random(G.shape[0])
+    scale = np.max(np.abs(G))
+    np.testing.assert_allclose(Gm @ dx, G @ dx, rtol=1e-6, atol=1e-6 * scale * np.abs(dx).sum())
+    np.testing.assert_allclose(Gm.rmatvec(z), G.T @ z, rtol=1e-6, atol=1e-6 * scale * z.sum())
+    want = G.T @ (sigma[:, None] * G)
+    np.testing.assert_allclose(Gm.gram(sigma), want, rtol=1e-5, atol=1e-6 * np.max(np.abs(want)))

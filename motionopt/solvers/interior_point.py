@@ -26,11 +26,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
 
 from ..constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
 from ..spec import DEFAULT_MAX_ITER, METHOD, SWITCH_RATIO, TOL
+from .ipm_system import RowSystem, factorize, reset_slacks
 
 __all__ = ["IPMResult", "interior_point"]
 
@@ -62,76 +61,6 @@ class IPMResult:
     g: np.ndarray | None = None  # normalized row values at x (≤ 0 holds), rows as z
 
 
-class _System:
-    """g(x), G(x) for the one-sided normalized rows: linear rows, then the torque rows."""
-
-    def __init__(self, problem, lin: LinearConstraints, torque: TorqueConstraints, evaluate):
-        self.problem, self.torque, self.evaluate = problem, torque, evaluate
-        ineq = ~lin.equality
-        A, off = lin.A[ineq], lin.offset[ineq]
-        lo, hi, sc = lin.lower[ineq], lin.upper[ineq], lin.scale[ineq]
-        up, dn = np.isfinite(hi), np.isfinite(lo)
-        self.G_lin = sp.vstack([A[up].multiply(1 / sc[up, None]), A[dn].multiply(-1 / sc[dn, None])]).tocsr()
-        self.h_lin = np.concatenate(((off[up] - hi[up]) / sc[up], (lo[dn] - off[dn]) / sc[dn]))
-        self.n_lin = self.G_lin.shape[0]
-        self.E = lin.A[lin.equality].toarray()
-        self.e = lin.lower[lin.equality] - lin.offset[lin.equality]
-        tl = np.tile(torque.limit, torque.times.size) if torque.active else np.zeros(0)
-        self.tau_scale = tl
-        self.n_t = tl.size
-
-    @property
-    def size(self) -> int:
-        return self.n_lin + 2 * self.n_t
-
-    def values(self, x, ev) -> np.ndarray:
-        g = [self.G_lin @ x + self.h_lin]
-        if self.n_t:
-            u = self.torque.values(ev.dynamics.tau, ev.extra) / self.tau_scale
-            g += [u - 1.0, -u - 1.0]
-        return np.concatenate(g)
-
-    def jacobian(self, ev) -> sp.csr_matrix:
-        if not self.n_t:
-            return self.G_lin
-        Jt = self.torque.jacobian(ev.dynamics, ev.extra).multiply(1 / self.tau_scale[:, None])
-        return sp.vstack([self.G_lin, Jt, -Jt]).tocsr()
-
-    def torque_multipliers(self, z):
-        if not self.n_t:
-            return None, None
-        zt = z[self.n_lin :]
-        nu = (zt[: self.n_t] - zt[self.n_t :]) / self.tau_scale
-        return self.torque.multipliers(nu)
-
-
-def _factorize(K: np.ndarray, bandwidth: int, scale: float, last: float):
-    """``(solve, shift)``: banded Cholesky of K + δ·scale·I with the smallest δ of the sequence
-    IPOPT's inertia correction tries (Wächter & Biegler 2006, §3.1): δ = 0 first, then from
-    1e-4 (or a third of the last δ) up by ×100 (×8 after a previous shift) until positive definite."""
-    n = K.shape[0]
-    bw = min(bandwidth, n - 1)
-    ab = np.zeros((bw + 1, n))
-    for k in range(bw + 1):
-        ab[k, : n - k] = np.diagonal(K, -k)
-    delta = 0.0
-    while True:
-        if delta:
-            ab[0] = np.diagonal(K) + delta * scale
-        try:
-            c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
-            if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
-                return (lambda rhs, c=c: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), delta
-        except np.linalg.LinAlgError:
-            pass
-        if delta == 0.0:
-            delta = 1e-4 if last == 0.0 else max(1e-20, last / 3)
-        else:
-            delta *= 100.0 if last == 0.0 else 8.0
-        if delta > 1e40:
-            raise np.linalg.LinAlgError("no shift makes the Newton matrix positive definite")
-
-
 def interior_point(
     problem,
     lin: LinearConstraints,
@@ -160,7 +89,7 @@ def interior_point(
     """
     t0 = time.perf_counter()
     gap_tol = GAP_TOL if gap_tol is None else gap_tol
-    sysm = _System(problem, lin, torque, evaluate)
+    sysm = RowSystem(problem, lin, torque)
     counts = {"f": 0, "g": 0, "h": 0}
     x = np.array(x0, dtype=float)
     E, e = sysm.E, sysm.e
@@ -199,12 +128,12 @@ def interior_point(
         if callback is not None:
             callback({k: v[-1] for k, v in hist.items()})
 
-    Gm = sysm.jacobian(ev) if p else sp.csr_matrix((0, x.size))
-    it, alpha, modified, shift = 0, 0.0, False, 0.0
+    Gm = sysm.jacobian(ev)
+    it, alpha, modified, last_shift = 0, 0.0, False, 0.0
     try:
         while True:
             J = ev.cost
-            rd = sf * grad + Gm.T @ z + (E.T @ y if E.shape[0] else 0.0)
+            rd = sf * grad + Gm.rmatvec(z) + (E.T @ y if E.shape[0] else 0.0)
             viol = float(np.max(g, initial=0.0))
             kkt = float(np.linalg.norm(rd)) / sf
             gap = float(s @ z) / sf
@@ -256,13 +185,13 @@ def interior_point(
                 H, bw = Bq, x.size - 1
             Sig = z / s
             hscale = max(float(np.max(np.abs(np.diagonal(H)))), 1e-300)
-            K = H + (Gm.T @ Gm.multiply(Sig[:, None])).toarray() if p else H.copy()
-            rt = sf * grad + (Gm.T @ (Sig * rp + mu / s) if p else 0.0)
+            K = H + Gm.gram(Sig) if p else H.copy()
+            rt = sf * grad + (Gm.rmatvec(Sig * rp + mu / s) if p else 0.0)
             if not np.all(np.isfinite(K)) or not np.all(np.isfinite(rt)):
                 status = "not_finite"
                 break
-            solve, shift = _factorize(K, bw, hscale, shift)
-            modified = shift > 0
+            solve, shift = factorize(K, bw, hscale, last_shift)
+            modified, last_shift = shift > 0, shift or last_shift
             V = solve(E.T) if E.shape[0] else None
 
             def step(rt, V=V, solve=solve, x=x, y=y):
@@ -293,13 +222,13 @@ def interior_point(
             alpha, accepted = a_s, False
 
             def merit(xt, st, mu=mu, nu=nu):
-                """φ at (xt, st) with the slacks of the satisfied rows reset (:func:`_reset_slacks`)."""
+                """φ at (xt, st) with the slacks of the satisfied rows reset (:func:`.ipm_system.reset_slacks`)."""
                 evt = evaluate(xt)
                 counts["f"] += 1
                 if not np.isfinite(evt.cost):
                     return np.inf, evt, None, st
                 gt = sysm.values(xt, evt)
-                st = _reset_slacks(gt, st, mu, nu)
+                st = reset_slacks(gt, st, mu, nu)
                 return sf * evt.cost - mu * np.sum(np.log(st)) + nu * float(np.abs(gt + st).sum()), evt, gt, st
 
             for trial in range(40):
@@ -312,7 +241,7 @@ def interior_point(
                     # second-order correction (Nocedal & Wright §18.3): the full step was rejected;
                     # correct it for the curvature of the torque rows with the same factorization
                     rp_soc = alpha * rp + gt + st
-                    dx_c, y_c = step(sf * grad + Gm.T @ (Sig * rp_soc + mu / s))
+                    dx_c, y_c = step(sf * grad + Gm.rmatvec(Sig * rp_soc + mu / s))
                     ds_c = -rp_soc - Gm @ dx_c
                     a_c = _max_step(s, ds_c, tau_f)
                     if a_c >= 0.99 * alpha:
@@ -324,7 +253,7 @@ def interior_point(
             if not accepted:
                 status = "line_search"
                 break
-            grad_old_L = sf * grad + Gm.T @ (z + a_z * dz) if sub in ("bfgs",) else None
+            grad_old_L = sf * grad + Gm.rmatvec(z + a_z * dz) if sub in ("bfgs",) else None
             x, s, ev, g = xt, st, evt, gt
             z = z + a_z * dz
             z = np.clip(z, mu / (1e10 * s), 1e10 * mu / s)
@@ -336,13 +265,13 @@ def interior_point(
                 break
             Gm = sysm.jacobian(ev) if p else Gm
             if sub == "bfgs":
-                yv = sf * grad + Gm.T @ z - grad_old_L
+                yv = sf * grad + Gm.rmatvec(z) - grad_old_L
                 Bq = _damped_bfgs(Bq, alpha * dx, yv)
             it += 1
     except KeyboardInterrupt:
         status = "interrupted"
     viol = float(np.max(g, initial=0.0))
-    rd = sf * grad + Gm.T @ z + (E.T @ y if E.shape[0] else 0.0)
+    rd = sf * grad + Gm.rmatvec(z) + (E.T @ y if E.shape[0] else 0.0)
     return IPMResult(
         x=x,
         z=z / sf,
@@ -359,19 +288,6 @@ def interior_point(
         best_violation_x=best[2],
         g=g,
     )
-
-
-def _reset_slacks(g: np.ndarray, s: np.ndarray, mu: float, nu: float) -> np.ndarray:
-    """The slacks that minimize the merit at a given x: for each satisfied row (g < 0),
-    argmin_{s>0} −μ log s + ν |g + s| = max(−g, μ/ν); a violated row keeps its slack.
-
-    Without this reset the slack of a torque row drifts from −g(x) as the step moves along the
-    curved torque surface; ν ‖g + s‖₁ then grows as α², and with the large ν an infeasible start
-    leaves behind, the line search shrinks every step to ~1e-3 (the barrier loop stalls at
-    μ = 0.1). With it, a feasible iterate has g + s = 0 on every row and the merit is the barrier
-    function J − μ Σ log(−g(x)) itself.
-    """
-    return np.where(g < 0, np.maximum(-g, mu / nu), s)
 
 
 def _max_step(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
