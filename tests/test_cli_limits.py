@@ -40,6 +40,16 @@ def test_talos_file_is_solved_within_its_limits_and_reported(tmp_path):
     assert back.problem.constrained and back.fun == doc["fun"]
 
 
+def test_the_log_and_summary_name_the_kkt_residual_of_a_limited_solve():
+    limited = run("optimize", TALOS).stdout.splitlines()
+    header = next(line for line in limited if line.strip().startswith("iter"))
+    assert header.split()[2] == "KKT"
+    assert any(line.startswith("  J = ") and ", KKT residual = " in line for line in limited)
+    free = run("optimize", TALOS, "--no-limits").stdout.splitlines()
+    assert next(line for line in free if line.strip().startswith("iter")).split()[2] == "|grad"
+    assert any(line.startswith("  J = ") and ", |grad J| = " in line for line in free)
+
+
 def test_no_limits_gives_the_unconstrained_problem(tmp_path):
     proc = run("optimize", TALOS, "--no-limits", "--quiet")
     assert "converged: ‖g‖" in proc.stdout

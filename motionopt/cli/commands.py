@@ -41,7 +41,7 @@ def optimize(args) -> int:
         print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
         if options.starts > 1:
             print(f"solving from {options.starts} starts in parallel (seed {options.seed}); the best is kept")
-    progress = Progress(args.quiet)
+    progress = Progress(args.quiet, constrained=problem.constrained)
     progress.header()
     bar = SolveProgress(options.tol, quiet=args.quiet)  # on stderr, once a run has taken a few seconds
 
@@ -82,7 +82,7 @@ def compare_command(args) -> int:
         caps = dict.fromkeys(methods, args.max_iter)
     problem = MotionProblem.from_spec(spec)
     print(f"{problem}; J at the linear initial guess = {problem.cost(problem.initial_guess()):.6f}")
-    progress = {m: Progress(args.quiet, prefix=f"{m:>9} ") for m in methods}
+    progress = {m: Progress(args.quiet, prefix=f"{m:>9} ", constrained=problem.constrained) for m in methods}
     bar = MethodsProgress(len(methods), "compare", quiet=args.quiet, unit="method")
 
     def callback(method, info):

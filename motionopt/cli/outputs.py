@@ -77,9 +77,10 @@ def check_out_dir(outdir: Path) -> None:
 
 
 def summary(result) -> str:
+    residual = "KKT residual" if getattr(result, "kkt", None) is not None else "|grad J|"
     text = (
         f"{result.method}: {result.message}\n"
-        f"  J = {result.fun:.10g}, |grad J| = {result.grad_norm:.3e}, {result.nit} iterations, "
+        f"  J = {result.fun:.10g}, {residual} = {result.grad_norm:.3e}, {result.nit} iterations, "
         f"{result.nfev} J / {result.njev} gradient / {result.nhev} Hessian evaluations, {result.time:.2f} s"
     )
     minima = getattr(result, "minima", None)

@@ -10,16 +10,19 @@ __all__ = ["Progress"]
 
 
 class Progress:
-    """The iteration log: every iteration for the first 10, then at most one line a second."""
+    """The iteration log: every iteration for the first 10, then at most one line a second.
+    ``constrained``: the third column is the KKT residual ‖∇J + Gᵀz + Eᵀy‖ of the limited
+    solve (what it converges on), not ‖∇J‖."""
 
-    def __init__(self, quiet: bool, prefix: str = ""):
+    def __init__(self, quiet: bool, prefix: str = "", constrained: bool = False):
         self.quiet, self.prefix = quiet, prefix
+        self.column = "KKT" if constrained else "|grad J|"
         self.last = -1.0
         self.pending: dict | None = None
 
     def header(self) -> None:
         if not self.quiet:
-            print(f"{self.prefix}{'iter':>6} {'J':>14} {'|grad J|':>10} {'step':>10} {'elapsed':>9}", flush=True)
+            print(f"{self.prefix}{'iter':>6} {'J':>14} {self.column:>10} {'step':>10} {'elapsed':>9}", flush=True)
 
     def __call__(self, info: dict) -> None:
         now = time.perf_counter()
