@@ -1,4 +1,8 @@
-"""A motion of one problem as the start of another: least squares on the B-spline.
+"""A motion of one problem as the start of another (``--init``, batch and sweep warm starts).
+
+:func:`warm_start_x` is the one rule: on the same spline layout (control points, degree,
+boundary) the source's control points are kept and their ends moved onto the target's;
+on another layout the motion is resampled by least squares (:func:`resample`).
 
 The source motion q_s(t), t ∈ [0, tf_s], is read at normalized time t/tf_s and fitted by the
 target spline (its own control points, degree, knots and duration tf_t): the free control
@@ -14,7 +18,7 @@ import numpy as np
 
 from .exceptions import MotionoptError
 
-__all__ = ["check_same_robot", "resample", "warm_start"]
+__all__ = ["check_same_robot", "resample", "warm_start", "warm_start_x"]
 
 
 def resample(source, x_source: np.ndarray, target, samples: int | None = None) -> np.ndarray:
@@ -59,16 +63,45 @@ def check_same_robot(source_robot, target_robot, where: str) -> None:
         )
 
 
+def warm_start_x(problem, P: np.ndarray, q0: np.ndarray, qf: np.ndarray, source=None) -> np.ndarray:
+    """x of ``problem`` started from a solved motion: its control points ``P`` and end
+    configurations ``q0, qf (nv,)`` [rad or m].
+
+    Args:
+        problem: the MotionProblem to start.
+        P: all control points of the solved motion, boundary rows included ``(m_s, nv)``.
+        q0, qf: the ends ``P`` was solved for ``(nv,)`` [rad or m].
+        source: the MotionProblem of ``P``, or ``None`` when it has ``problem``'s layout
+            (the batch's plain-data tasks carry only ``P, q0, qf``).
+
+    On the same layout (``source`` ``None``, or its control points, degree and boundary
+    those of ``problem``) the neighbour's shape is kept and its end points moved onto this
+    problem's: control point c (of m) is shifted by (1 − s)(q0' − q0) + s(qf' − qf) with
+    s = c/(m − 1), so the boundary rows match and a motion with the same ends is taken as it
+    is. The time scale needs no change: the knots are uniform in t/tf. On another layout the
+    motion of ``source`` is resampled (:func:`resample`; the target's boundary rows are kept).
+
+    Returns:
+        ``(problem.size,)`` [rad or m].
+    """
+    P = np.asarray(P, dtype=float)
+    layout = (problem.m, problem.degree, problem.boundary)
+    if source is not None and (source.m, source.degree, source.boundary) != layout:
+        return resample(source, source.x_from_control_points(P), problem)
+    if P.shape != (problem.m, problem.nv):
+        raise ValueError(f"warm start control points {P.shape} do not fit a ({problem.m}, {problem.nv}) problem")
+    s = np.arange(problem.m)[:, None] / (problem.m - 1)
+    shifted = P + (1.0 - s) * (problem.q0 - np.asarray(q0)) + s * (problem.qf - np.asarray(qf))
+    return problem.x_from_control_points(shifted)
+
+
 def warm_start(result, problem, where: str = "--init") -> np.ndarray:
     """x of ``problem`` from a saved or returned ``result`` (a :class:`~motionopt.solvers.result.SolveResult`).
 
-    The robot must be the same (:func:`check_same_robot`). With the same spline (control points,
-    degree, boundary) and tf the result's free control points are used as they are; otherwise
-    its motion is resampled onto the problem (:func:`resample`).
+    The robot must be the same (:func:`check_same_robot`); then :func:`warm_start_x` from the
+    result's control points and ends (the same spline with the same ends and tf gives the
+    result's free control points as they are).
     """
     source = result.problem
     check_same_robot(source.robot, problem.robot, where)
-    spline = (source.m, source.degree, source.boundary, source.tf)
-    if spline == (problem.m, problem.degree, problem.boundary, problem.tf):
-        return problem.x_from_control_points(source.control_points(result.x))
-    return resample(source, result.x, problem)
+    return warm_start_x(problem, source.control_points(result.x), source.q0, source.qf, source)

@@ -13,9 +13,10 @@ from helpers import LIFT, lift
 import motionopt
 from motionopt.batch import FAILED, solve_many
 from motionopt.batch.executor import WorkerPool, execute
-from motionopt.batch.warm import features, plan_warm_starts, warm_start_x
+from motionopt.batch.warm import features, plan_warm_starts
 from motionopt.batch.worker import Task, run_task
 from motionopt.problem_file import read_problem_file
+from motionopt.resample import warm_start_x
 
 QF = [[0.0, 0.0], [0.3, -0.4], [-0.5, 0.6], [0.1, 0.2], [0.35, -0.3]]
 

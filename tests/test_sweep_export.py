@@ -13,8 +13,8 @@ import motionopt
 from motionopt.batch.export import export_csv, sample_times
 from motionopt.batch.progress import Progress
 from motionopt.batch.sweep import limit_use, sweep
-from motionopt.batch.warm import warm_start_x
 from motionopt.problem_file import read_problem_file
+from motionopt.resample import warm_start_x
 
 
 def _table():

@@ -9,7 +9,7 @@ import pytest
 from helpers import LIFT, ROOT, lift, run_motionopt
 
 from motionopt import load_result, solve
-from motionopt.resample import resample, warm_start
+from motionopt.resample import resample, warm_start, warm_start_x
 
 URDF = ROOT / "robots" / "two_link_planar.urdf"
 
@@ -105,6 +105,23 @@ def test_warm_start_checks_the_joints_in_python():
     r = solve(p, max_iter=2)
     np.testing.assert_array_equal(warm_start(r, p), r.x)
 
+
+
+def test_warm_start_on_the_same_spline_with_another_tf_is_the_resampled_motion():
+    """The knots are uniform in t/tf: the control points as they are fit the motion at the new tf."""
+    p, q = lift(), lift(tf=1.5)
+    r = solve(p)
+    np.testing.assert_allclose(warm_start(r, q), resample(p, r.x, q), rtol=0, atol=1e-9)
+
+
+def test_warm_start_moves_the_ends_onto_the_problem_as_the_batch_does():
+    p, q = lift(qf=[0.3, -0.4]), lift(q0=[1.2, 0.2], qf=[0.5, -0.1], tf=1.3)
+    r = solve(p)
+    P, Q = p.control_points(r.x), q.control_points(warm_start(r, q))
+    s = np.arange(q.m)[:, None] / (q.m - 1)  # control point c moves by (1 − s)Δq0 + sΔqf, s = c/(m − 1)
+    blend = (1 - s) * (q.q0 - p.q0) + s * (q.qf - p.qf)
+    np.testing.assert_allclose(Q[q.free] - P[q.free], blend[q.free], atol=1e-14)
+    np.testing.assert_array_equal(warm_start(r, q), warm_start_x(q, P, p.q0, p.qf))  # --init and batch: one rule
 
 def test_starts_on_the_command_line_lists_the_minima(tmp_path):
     out = tmp_path / "m.json"

@@ -79,12 +79,12 @@ def sweep(
 ) -> list[SweepPoint]:
     """Solve the problem of ``table`` at each value of the scalar ``field`` (in the order given),
     each point warm-started from the last solved one (its control points, end points moved as
-    in :func:`~motionopt.batch.warm.warm_start_x`; the knots are uniform in t/tf, so a new tf
+    in :func:`~motionopt.resample.warm_start_x`; the knots are uniform in t/tf, so a new tf
     keeps the shape). The problem is not convex, so continuation follows one branch of local
     minima; ``also_linear`` also solves each point from the linear initial guess and keeps the
     lower J (twice the work). A point whose problem cannot be built is reported, not fatal."""
+    from ..resample import warm_start_x
     from ..solvers import solve
-    from .warm import warm_start_x
     from .worker import build_problem
 
     base = table.get(field)

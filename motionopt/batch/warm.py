@@ -5,7 +5,8 @@ inputs that vary (q0, qf, tf, weights, each input scaled by its spread over the 
 Choosing among earlier problems only makes the plan a tree fixed by the list itself: the
 same seeds, and so bit-for-bit the same results, on one worker or many, locally or on a
 cluster, and after a resumed run. A problem waits for its seed; if the seed failed, it
-takes the seed's own seed, and so on (or starts cold).
+takes the seed's own seed, and so on (or starts cold). The seed's control points become
+the start by :func:`motionopt.resample.warm_start_x`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["WARM_STARTS", "features", "plan_warm_starts", "warm_start_x"]
+__all__ = ["WARM_STARTS", "features", "plan_warm_starts"]
 
 WARM_STARTS = ("nearest", "none")
 
@@ -50,19 +51,3 @@ def plan_warm_starts(problems: Sequence) -> list[int | None]:
         seeds.append(earlier[int(np.argmin(d))])  # ties: the earliest
     return seeds
 
-
-def warm_start_x(problem, P: np.ndarray, q0: np.ndarray, qf: np.ndarray) -> np.ndarray:
-    """x of ``problem`` started from a neighbour's control points ``P (m, nv)`` (solved for
-    end configurations ``q0, qf (nv,)`` [rad or m]).
-
-    The neighbour's shape is kept and its end points moved onto this problem's: control
-    point c (of m) is shifted by (1 − s)(q0' − q0) + s(qf' − qf) with s = c/(m − 1), so the
-    boundary rows match and a neighbour with the same ends is taken as it is. The time
-    scale needs no change: the knots are uniform in t/tf.
-    """
-    P = np.asarray(P, dtype=float)
-    if P.shape != (problem.m, problem.nv):
-        raise ValueError(f"warm start control points {P.shape} do not fit a ({problem.m}, {problem.nv}) problem")
-    s = np.arange(problem.m)[:, None] / (problem.m - 1)
-    shifted = P + (1.0 - s) * (problem.q0 - np.asarray(q0)) + s * (problem.qf - np.asarray(qf))
-    return problem.x_from_control_points(shifted)

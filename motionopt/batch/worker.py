@@ -120,8 +120,8 @@ def build_problem(spec: dict[str, Any], robot=None):
 def run_task(task: Task) -> Outcome:
     """Solve one task (the function the executor runs; top-level, so it pickles)."""
     init_worker(ignore_sigint=False)
+    from ..resample import warm_start_x
     from ..solvers import solve
-    from .warm import warm_start_x
 
     try:
         problem = build_problem(task.spec)
