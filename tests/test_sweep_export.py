@@ -12,7 +12,7 @@ from helpers import LIFT, ROOT, lift, run_motionopt
 import motionopt
 from motionopt.batch.export import export_csv, sample_times
 from motionopt.batch.progress import Progress
-from motionopt.batch.sweep import limit_use, sweep
+from motionopt.batch.sweep import model_limit_use, sweep
 from motionopt.problem_file import read_problem_file
 from motionopt.resample import warm_start_x
 
@@ -50,7 +50,7 @@ def test_also_linear_keeps_the_lower_minimum():
 def test_limit_use_against_a_dense_sample():
     problem = lift(tf=0.6)
     x = motionopt.solve(problem).x
-    use = limit_use(problem, x)
+    use = model_limit_use(problem, x)
     traj = problem.sample(x, 20001)
     r = problem.robot
     effort = np.abs(traj.tau) / r.effort_limit

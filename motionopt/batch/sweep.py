@@ -16,9 +16,11 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import MotionoptError
+from ..feasibility import DENSE_PER_SPAN, limit_use
+from ..limits import Limits
 from ..spec import INITIAL, LIMIT_CHECK_SAMPLES
 
-__all__ = ["SweepPoint", "limit_use", "parse_range", "sweep"]
+__all__ = ["LIMIT_KINDS", "SweepPoint", "model_limit_use", "parse_range", "sweep"]
 
 LIMIT_KINDS = ("position", "velocity", "effort")
 
@@ -49,22 +51,22 @@ def parse_range(text: str, name: str) -> list[float]:
         raise MotionoptError(f"--{name} expects START:STOP:COUNT (e.g. 0.5:3.0:11) or a,b,c; got {text!r}") from None
 
 
-def limit_use(problem, x: np.ndarray, samples: int = LIMIT_CHECK_SAMPLES) -> dict[str, tuple[float, str]]:
-    """Largest use of each limit over the motion x of ``problem``: kind → (fraction, joint)."""
-    r = problem.robot
-    traj = problem.sample(x, samples)
+def model_limit_use(problem, x: np.ndarray) -> dict[str, tuple[float, str]]:
+    """Largest use of the robot model's limits over the motion ``x`` of ``problem``: kind
+    (:data:`LIMIT_KINDS`) → (fraction, joint name), 1 at a limit; ``(0.0, first joint)`` for a
+    kind no joint has.
+
+    :func:`motionopt.feasibility.limit_use` with the model's limits (:meth:`Limits.from_model
+    <motionopt.limits.Limits.from_model>`), on its grid of every knot span with at least
+    :data:`~motionopt.spec.LIMIT_CHECK_SAMPLES` times in all; "effort" is its "torque".
+    """
+    spans = problem.m - problem.degree
+    per_span = max(DENSE_PER_SPAN, -(-LIMIT_CHECK_SAMPLES // spans))
+    use = limit_use(problem, x, Limits.from_model(problem.robot), per_span)
     out: dict[str, tuple[float, str]] = {}
-    with np.errstate(divide="ignore", invalid="ignore"):
-        centre, half = (r.upper + r.lower) / 2, (r.upper - r.lower) / 2
-        use = {
-            "position": np.abs(traj.q - centre) / half,
-            "velocity": np.abs(traj.v) / r.velocity_limit,
-            "effort": np.abs(traj.tau) / r.effort_limit,
-        }
-    for kind, u in use.items():
-        u = np.where(np.isfinite(u), u, 0.0).max(axis=0)  # unbounded joints (inf or 0 limits) use nothing
-        j = int(np.argmax(u))
-        out[kind] = (float(u[j]), r.joint_names[j])
+    for kind in LIMIT_KINDS:
+        u = use["torque" if kind == "effort" else kind]
+        out[kind] = (0.0, problem.robot.joint_names[0]) if u.joint is None else (u.worst, u.joint)
     return out
 
 
@@ -114,7 +116,7 @@ def sweep(
                     result, start = cold, "linear"
             if result.x is not None and np.all(np.isfinite(result.x)):
                 last = result
-            point = SweepPoint(float(value), result, None, limit_use(problem, result.x), start)
+            point = SweepPoint(float(value), result, None, model_limit_use(problem, result.x), start)
         points.append(point)
         if on_point is not None:
             on_point(point)
