@@ -303,14 +303,20 @@ def load_robot_memoized(
     source: str, lock: dict[str, float] | None = None, fixed_base: bool = False, gravity: np.ndarray | None = None
 ) -> Robot:
     """:func:`load_robot` (then :meth:`Robot.with_gravity` if ``gravity`` differs from the
-    model's), once per process for each (source, lock, fixed_base, gravity)."""
+    model's), once per process for each (source, lock, fixed_base, gravity). ``gravity`` None
+    is the file's, one robot with that given explicitly (as unpickling does)."""
     locked = dict(lock or {})
-    key = _load_key(source, locked, fixed_base, gravity)  # gravity None: as the file gives it
+    key = _load_key(source, locked, fixed_base, gravity)
     robot = _LOADED.get(key)
     if robot is None:
-        robot = load_robot(source, lock=locked or None, fixed_base=fixed_base)
-        if gravity is not None and not np.array_equal(robot.recursion_model.gravity, gravity):
-            robot = robot.with_gravity(gravity)
+        as_file = _load_key(source, locked, fixed_base, None)
+        robot = _LOADED.get(as_file)
+        if robot is None or (gravity is not None and not np.array_equal(robot.recursion_model.gravity, gravity)):
+            robot = load_robot(source, lock=locked or None, fixed_base=fixed_base)
+            robot = _LOADED.setdefault(_load_key(source, locked, fixed_base, robot.recursion_model.gravity), robot)
+            _LOADED.setdefault(as_file, robot)
+            if gravity is not None and not np.array_equal(robot.recursion_model.gravity, gravity):
+                robot = robot.with_gravity(gravity)
         _LOADED[key] = robot
     return robot
 

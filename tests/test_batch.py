@@ -4,6 +4,7 @@ warm starts; failures recorded, not fatal; a worker that dies is retried once.""
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 
 import numpy as np
@@ -14,7 +15,7 @@ import motionopt
 from motionopt.batch import FAILED, solve_many
 from motionopt.batch.executor import WorkerPool, execute
 from motionopt.batch.warm import features, plan_warm_starts
-from motionopt.batch.worker import Task, run_task
+from motionopt.batch.worker import Task, run_task, worker_robot
 from motionopt.problem_file import read_problem_file
 from motionopt.resample import warm_start_x
 
@@ -117,6 +118,18 @@ def test_warm_started_solve_many_equals_serial_with_the_same_seeds():
         _same(a, b)
     assert sum(r.nit for r in got[1:]) < sum(motionopt.solve(p).nit for p in problems[1:])
 
+
+
+def test_worker_robot_is_the_process_memo_that_unpickling_uses(monkeypatch):
+    from motionopt import robot as robot_module
+
+    spec = read_problem_file(LIFT)
+    before = worker_robot(spec)
+    monkeypatch.setattr(robot_module, "_LOADED", {})  # as in a fresh worker process
+    fresh = robot_module.load_robot_memoized(spec["robot"])
+    assert fresh is not before and worker_robot(spec) is fresh  # one memo, not a second one beside it
+    assert pickle.loads(pickle.dumps(before)) is fresh  # a robot sent to this process is that one too
+    assert worker_robot({**spec, "lock": {"elbow": 0.1}}) is not fresh  # the locked joints are part of the key
 
 def _die_on_index_1(task: Task):
     """A task function whose worker process is killed (SIGKILL) while it runs problem 1."""

@@ -14,7 +14,6 @@ import os
 import signal
 import traceback
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -89,25 +88,12 @@ def init_worker(ignore_sigint: bool = True) -> None:
     _WORKER_READY = True
 
 
-@lru_cache(maxsize=16)
-def _load(source: str, lock: tuple[tuple[str, float], ...], fixed_base: bool):
-    """Each robot once per process (``load_robot_memoized`` only looks robots up by gravity too)."""
+def worker_robot(spec: dict[str, Any]):
+    """The robot of a problem table (``robot``, ``lock``, ``fixed_base``), loaded once per process
+    by :func:`~motionopt.robot.load_robot_memoized`, the memo that unpickling shares."""
     from ..robot import load_robot_memoized
 
-    return load_robot_memoized(source, dict(lock), fixed_base)
-
-
-def robot_key(spec: dict[str, Any]) -> tuple[str, tuple[tuple[str, float], ...], bool]:
-    """What identifies a loaded robot in a problem table: (source, locked joints, fixed base)."""
-    lock = spec.get("lock") or {}
-    return str(spec["robot"]), tuple(sorted((str(k), float(v)) for k, v in dict(lock).items())), bool(
-        spec.get("fixed_base", False)
-    )
-
-
-def worker_robot(spec: dict[str, Any]):
-    """The robot of a problem table, loaded once per process (memoized on :func:`robot_key`)."""
-    return _load(*robot_key(spec))
+    return load_robot_memoized(str(spec["robot"]), spec.get("lock") or None, bool(spec.get("fixed_base", False)))
 
 
 def build_problem(spec: dict[str, Any], robot=None):
