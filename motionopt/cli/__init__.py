@@ -1,8 +1,7 @@
 """The ``motionopt`` command line (also ``python -m motionopt`` and ``python -m motionopt.cli``).
 
-Exit codes: 0 success (converged), 1 finished without converging (the result is still
-written and says why), 2 bad input or usage, 130 interrupted (Ctrl-C or SIGTERM; the
-best iterate so far is written, marked interrupted).
+Exit codes (:mod:`.exits`): success, not converged (the result is still written and says
+why), bad input or usage, interrupted (Ctrl-C or SIGTERM; the best iterate so far is written).
 
 All user errors arrive here as :class:`MotionoptError` and leave as one line on
 stderr; :func:`main` is the only place that turns them into exit codes. Parts:

@@ -7,6 +7,7 @@ import argparse
 
 from .. import __version__, spec
 from ..spec import BOUNDARIES, HESSIANS, LINE_SEARCHES, METHODS, STUDY_MAX_ITER, TOL
+from . import exits
 from .commands import check_command, compare_command, optimize, replay_command, robots_command
 from .exits import EXIT_BAD_INPUT
 from .inputs import numbers
@@ -51,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="motionopt",
         description="Minimum-effort robot motions (½∫τᵀWτ dt over B-spline trajectories) with exact gradients "
         "and Hessians from an in-house Lie-group RNEA on Pinocchio.",
-        epilog="exit codes: 0 converged / ok, 1 not converged (result still written), 2 bad input, 130 interrupted",
+        epilog=f"exit codes: {exits.summary()}",
     )
     parser.add_argument("--version", action="version", version=f"motionopt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
