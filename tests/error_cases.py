@@ -10,10 +10,10 @@ Every case is checked twice:
 * through the API: ``pytest.raises(MotionoptError, match=...)``, and where the CLI only
   forwards the API's exception, the CLI line is exactly ``motionopt: error: <message>``.
 
-Each test module registers its cases in a :class:`Cases` and runs them with
-:func:`run_cases` from one module fixture, all subprocesses together (each costs ~0.7 s
-of start-up, mostly importing Pinocchio); the tests then inspect their results with
-:func:`check_cli` and :func:`check_api`.
+Each test module registers its cases in a :class:`Cases` and takes its fixtures and tests
+from :func:`bad_input_tests`: one module fixture runs them with :func:`run_cases`, all
+subprocesses together (each costs ~0.7 s of start-up, mostly importing Pinocchio); the
+tests then inspect their results with :func:`check_cli` and :func:`check_api`.
 
 Unreadable files: ``chmod 000`` does not stop root (CAP_DAC_OVERRIDE). :func:`make_env`
 detects whether permission bits block reads here; if they do not, the "unreadable"
@@ -282,3 +282,32 @@ def check_api(run) -> None:
         assert needle in message
     if c.same_message:
         assert proc.stderr.strip() == f"motionopt: error: {message}"
+
+
+def bad_input_tests(cases: Cases) -> tuple:
+    """The module fixtures ``env`` (:func:`make_env`) and ``runs`` (:func:`run_cases`) and the two
+    tests of a module's error cases, one per case id; at the end of the module, after the cases::
+
+        env, runs, test_cli_one_error_line_exit_2_nothing_overwritten, test_api_raises_the_same_error = (
+            bad_input_tests(CASES)
+        )
+    """
+
+    @pytest.fixture(scope="module")
+    def env(tmp_path_factory):
+        return make_env(tmp_path_factory)
+
+    @pytest.fixture(scope="module")
+    def runs(env, tmp_path_factory):
+        yield from run_cases(cases, env, tmp_path_factory)
+
+    @pytest.mark.parametrize("cid", cases.ids())
+    def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
+        check_cli(runs[cid])
+
+    @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
+    @pytest.mark.parametrize("cid", cases.api_ids())
+    def test_api_raises_the_same_error(runs, cid):
+        check_api(runs[cid])
+
+    return env, runs, test_cli_one_error_line_exit_2_nothing_overwritten, test_api_raises_the_same_error

@@ -119,7 +119,6 @@ def test_warm_started_solve_many_equals_serial_with_the_same_seeds():
     assert sum(r.nit for r in got[1:]) < sum(motionopt.solve(p).nit for p in problems[1:])
 
 
-
 def test_worker_robot_is_the_process_memo_that_unpickling_uses(monkeypatch):
     from motionopt import robot as robot_module
 
@@ -130,6 +129,7 @@ def test_worker_robot_is_the_process_memo_that_unpickling_uses(monkeypatch):
     assert fresh is not before and worker_robot(spec) is fresh  # one memo, not a second one beside it
     assert pickle.loads(pickle.dumps(before)) is fresh  # a robot sent to this process is that one too
     assert worker_robot({**spec, "lock": {"elbow": 0.1}}) is not fresh  # the locked joints are part of the key
+
 
 def _die_on_index_1(task: Task):
     """A task function whose worker process is killed (SIGKILL) while it runs problem 1."""

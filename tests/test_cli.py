@@ -20,12 +20,9 @@ from error_cases import (
     TALOS,
     Case,
     Cases,
-    check_api,
-    check_cli,
+    bad_input_tests,
     error_line,
     long_run,
-    make_env,
-    run_cases,
     run_cli,
 )
 from error_cases import URDF as URDF_PATH
@@ -283,7 +280,6 @@ def test_no_subcommand_exits_2_with_the_usage():
         assert sub in proc.stdout + proc.stderr
 
 
-
 def test_help_and_readme_list_the_exit_codes_defined_once():
     from motionopt.cli import exits
 
@@ -293,6 +289,7 @@ def test_help_and_readme_list_the_exit_codes_defined_once():
     assert f"exit codes: {exits.summary()}" in text
     readme = (ROOT / "README.md").read_text(encoding="utf-8").split("## Errors and exit codes")[1]
     assert {int(m) for m in re.findall(r"^\| (\d+) \|", readme, flags=re.M)} == codes
+
 
 GRIPPER_LIMITS = (-1.0471975511965976, 0.0)  # gripper_left_joint in talos_arm's URDF (±60°, closed at 0)
 
@@ -456,25 +453,7 @@ def case_compare_out_dir_is_a_file(d, env):
 
 
 # --------------------------------------------------------------------------- running them
-@pytest.fixture(scope="module")
-def env(tmp_path_factory):
-    return make_env(tmp_path_factory)
-
-
-@pytest.fixture(scope="module")
-def runs(env, tmp_path_factory):
-    yield from run_cases(CASES, env, tmp_path_factory)
-
-
-@pytest.mark.parametrize("cid", CASES.ids())
-def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
-    check_cli(runs[cid])
-
-
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
-@pytest.mark.parametrize("cid", CASES.api_ids())
-def test_api_raises_the_same_error(runs, cid):
-    check_api(runs[cid])
+env, runs, test_cli_one_error_line_exit_2_nothing_overwritten, test_api_raises_the_same_error = bad_input_tests(CASES)
 
 
 def test_usage_errors_are_one_line_too(tmp_path):

@@ -19,12 +19,9 @@ from error_cases import (
     TALOS,
     Case,
     Cases,
-    check_api,
-    check_cli,
+    bad_input_tests,
     error_line,
     fifo,
-    make_env,
-    run_cases,
     run_cli,
     unreadable_file,
 )
@@ -392,25 +389,7 @@ result_cases(
 
 
 # --------------------------------------------------------------------------- running them
-@pytest.fixture(scope="module")
-def env(tmp_path_factory):
-    return make_env(tmp_path_factory)
-
-
-@pytest.fixture(scope="module")
-def runs(env, tmp_path_factory):
-    yield from run_cases(CASES, env, tmp_path_factory)
-
-
-@pytest.mark.parametrize("cid", CASES.ids())
-def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
-    check_cli(runs[cid])
-
-
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
-@pytest.mark.parametrize("cid", CASES.api_ids())
-def test_api_raises_the_same_error(runs, cid):
-    check_api(runs[cid])
+env, runs, test_cli_one_error_line_exit_2_nothing_overwritten, test_api_raises_the_same_error = bad_input_tests(CASES)
 
 
 def test_init_with_a_result_of_another_robot(tmp_path, env):

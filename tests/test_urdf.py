@@ -315,25 +315,9 @@ def case_robot_lock_unknown_joint_suggests(d, env):
 
 
 # --------------------------------------------------------------------------- running the bad-input cases
-@pytest.fixture(scope="module")
-def env(tmp_path_factory):
-    return ec.make_env(tmp_path_factory)
-
-
-@pytest.fixture(scope="module")
-def runs(env, tmp_path_factory):
-    yield from ec.run_cases(CASES, env, tmp_path_factory)
-
-
-@pytest.mark.parametrize("cid", CASES.ids())
-def test_cli_one_error_line_exit_2_nothing_overwritten(runs, cid):
-    ec.check_cli(runs[cid])
-
-
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # tf = 1e-200: the spline basis overflows, as it should
-@pytest.mark.parametrize("cid", CASES.api_ids())
-def test_api_raises_the_same_error(runs, cid):
-    ec.check_api(runs[cid])
+env, runs, test_cli_one_error_line_exit_2_nothing_overwritten, test_api_raises_the_same_error = ec.bad_input_tests(
+    CASES
+)
 
 
 # --------------------------------------------------------------------------- the good side

@@ -106,7 +106,6 @@ def test_warm_start_checks_the_joints_in_python():
     np.testing.assert_array_equal(warm_start(r, p), r.x)
 
 
-
 def test_warm_start_on_the_same_spline_with_another_tf_is_the_resampled_motion():
     """The knots are uniform in t/tf: the control points as they are fit the motion at the new tf."""
     p, q = lift(), lift(tf=1.5)
@@ -122,6 +121,7 @@ def test_warm_start_moves_the_ends_onto_the_problem_as_the_batch_does():
     blend = (1 - s) * (q.q0 - p.q0) + s * (q.qf - p.qf)
     np.testing.assert_allclose(Q[q.free] - P[q.free], blend[q.free], atol=1e-14)
     np.testing.assert_array_equal(warm_start(r, q), warm_start_x(q, P, p.q0, p.qf))  # --init and batch: one rule
+
 
 def test_starts_on_the_command_line_lists_the_minima(tmp_path):
     out = tmp_path / "m.json"
