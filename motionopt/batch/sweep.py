@@ -141,7 +141,9 @@ def format_sweep(field: str, points: list[SweepPoint], unit: str = "") -> str:
 
 
 def plot_sweep(field: str, points: list[SweepPoint], path, title: str = "", unit: str = "") -> None:
-    """J against the swept value (log scale), and the largest use of each limit beneath it."""
+    """J against the swept value (a log axis where J spans more than a factor 20), and beneath
+    it the largest use of each limit in % (100 % is the limit; distinct markers, since several
+    limits often bind at once)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,22 +154,29 @@ def plot_sweep(field: str, points: list[SweepPoint], path, title: str = "", unit
     ok = [p for p in points if p.result is not None]
     x = [p.value for p in ok]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 7), sharex=True, constrained_layout=True)
-    top.plot(x, [p.result.fun for p in ok], "o-", color="C0")
+    J = np.array([p.result.fun for p in ok])
+    top.plot(x, J, "o-", color="C0")
     bad = [p for p in ok if not p.result.success]
     if bad:
         top.plot([p.value for p in bad], [p.result.fun for p in bad], "x", color="C3", ms=10, label="not converged")
         top.legend()
-    top.set_yscale("log")
+    if J.size and np.all(J > 0) and J.max() > 20 * J.min():
+        top.set_yscale("log")
     top.set_ylabel("J = ½∫τᵀWτ dt [N²·m²·s]")
     top.set_title(title or f"optimal effort against {field}")
     top.grid(alpha=0.3, which="both")
+    styles = ("s--", "o-", "^-", "d:")
+    highest = 100.0
     for k, kind in enumerate(LIMIT_KINDS):
-        bottom.plot(x, [p.limits[kind][0] for p in ok], "o-", color=f"C{k + 1}", label=kind)
-    bottom.axhline(1.0, color="k", ls="--", lw=1, label="limit")
-    bottom.set_ylabel("largest use of the limit")
+        use = 100 * np.array([p.limits[kind][0] for p in ok], dtype=float)
+        if np.any(np.isfinite(use)):
+            highest = max(highest, float(np.nanmax(use)))
+        bottom.plot(x, use, styles[k % len(styles)], color=f"C{k + 1}", mfc="none", ms=8 - 1.5 * k, label=kind)
+    bottom.axhline(100.0, color="k", ls="--", lw=1, label="limit")
+    bottom.set_ylabel("largest use of the limit [%]")
     bottom.set_xlabel(f"{field}{f' [{unit}]' if unit else ''}")
-    bottom.set_yscale("log")
-    bottom.legend(fontsize="small")
+    bottom.set_ylim(0, 1.08 * highest)
+    bottom.legend(fontsize="small", loc="lower right")
     bottom.grid(alpha=0.3, which="both")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
