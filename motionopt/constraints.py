@@ -190,7 +190,14 @@ def local_columns(problem, span: np.ndarray) -> np.ndarray:
 
 def scatter_blocks(size: int, cols: np.ndarray, blocks: np.ndarray) -> np.ndarray:
     """Σ_t blocks[t] added at rows and columns ``cols[t]`` of a ``(size, size)`` matrix; entries
-    at index ``size`` (fixed control points) are dropped. ``cols (T, w)``, ``blocks (T, w, w)``."""
+    at index ``size`` (fixed control points) are dropped. ``cols (T, w)``, ``blocks (T, w, w)``.
+
+    Consecutive points with the same columns (the nodes of one knot span) are summed first, so
+    the scatter handles one block per run."""
+    if cols.shape[0] > 1:
+        starts = np.flatnonzero(np.r_[True, np.any(cols[1:] != cols[:-1], axis=1)])
+        ends = np.r_[starts[1:], cols.shape[0]]
+        blocks, cols = np.stack([blocks[a:b].sum(axis=0) for a, b in zip(starts, ends)]), cols[starts]
     idx = (cols[:, :, None] * (size + 1) + cols[:, None, :]).ravel()
     full = np.bincount(idx, weights=blocks.ravel(), minlength=(size + 1) ** 2).reshape(size + 1, size + 1)
     return full[:size, :size]
@@ -212,8 +219,12 @@ def second_order_term(problem, dyn: DynamicsEvaluation, lam: np.ndarray, span: n
     s = dyn.contraction(lam)
     z = np.zeros_like(s.qq)
     blocks = np.array([[s.qq, s.qv, np.swapaxes(s.aq, 1, 2)], [np.swapaxes(s.qv, 1, 2), s.vv, z], [s.aq, z, z]])
-    second = np.einsum("xkc,ykd,xykjl->kcjdl", beta, beta, blocks, optimize=True)
-    return _spans_to_matrix(problem, span, second.reshape(-1, (d + 1) * n, (d + 1) * n))
+    T, c = span.size, d + 1
+    # second[k, c, j, e, l] = Σ_{x,y} β_x[k, c] β_y[k, e] blocks[x, y, k, j, l], as one batched product
+    bb = (beta[:, None, :, :, None] * beta[None, :, :, None, :]).reshape(9, T, c * c)
+    second = np.matmul(bb.transpose(1, 2, 0), blocks.reshape(9, T, n * n).transpose(1, 0, 2))
+    second = second.reshape(T, c, c, n, n).transpose(0, 1, 3, 2, 4)
+    return _spans_to_matrix(problem, span, second.reshape(T, c * n, c * n))
 
 
 def gauss_newton_term(problem, dyn: DynamicsEvaluation, weights: np.ndarray, span, beta) -> np.ndarray:
