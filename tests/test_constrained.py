@@ -210,3 +210,19 @@ def test_start_far_over_the_torque_limits_converges_within_them():
     assert res.success and res.status == 0, res.message
     use = assert_within(p, res)
     assert use["torque"] > 0.999  # the limit binds
+
+
+def test_fine_spline_reaches_the_gap_test():
+    """talos_arm_reach with 65 control points: the objective is scaled by ~1e-6 (its start
+    gradient is ~4e7) and there are thousands of rows, so a fixed floor of μ would keep Σ s z
+    above the gap test forever; the solve must converge, inside every limit, below the
+    9-point J (a finer spline contains the coarse one)."""
+    from motionopt.problem_file import problem_from_dict, read_problem_file
+
+    spec = read_problem_file(ROOT / "robots" / "talos_arm_reach.toml")
+    spec["control_points"] = 65
+    p = problem_from_dict(spec)
+    res = motionopt.solve(p)
+    assert res.success and res.status == 0, res.message
+    assert_within(p, res)
+    assert res.fun <= 11.8774

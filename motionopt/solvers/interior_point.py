@@ -35,7 +35,7 @@ __all__ = ["IPMResult", "interior_point"]
 
 FRACTION = 0.99  # fraction to the boundary (at least; 1 − μ once μ < 0.01)
 MU0 = 1.0  # initial barrier parameter (rows are normalized, J scaled to ‖∇J‖∞ ≤ 100)
-MU_MIN = 1e-11
+MU_MIN = 1e-11  # floor of μ (lower where the gap test needs it)
 KAPPA = 0.2  # monotone decrease μ ← min(KAPPA μ, μ^1.5) once the barrier problem is solved
 SIGMA = 0.05  # after a full, unmodified step: μ ← min(μ, SIGMA · sᵀz / rows)
 ADAPT_FLOOR = 0.1  # the adaptive rule lowers μ by at most this factor per iteration
@@ -146,11 +146,13 @@ def interior_point(
                 break
             if it >= max_iter:
                 break
-            # barrier update (Fiacco–McCormick)
+            # barrier update (Fiacco–McCormick); the floor lets Σ s z reach the gap test whatever
+            # the objective scale s_f and the number of rows (p μ ≤ 0.1 of the allowed gap)
+            mu_min = min(MU_MIN, 0.1 * gap_tol * max(1.0, abs(J)) * sf / max(p, 1))
             rp = g + s
             if alpha >= 0.9 and not modified and np.max(np.abs(rp), initial=0.0) < 1e-2:
-                mu = max(MU_MIN, min(mu, max(SIGMA * float(s @ z) / max(p, 1), ADAPT_FLOOR * mu)))
-            while mu > MU_MIN:
+                mu = max(mu_min, min(mu, max(SIGMA * float(s @ z) / max(p, 1), ADAPT_FLOOR * mu)))
+            while mu > mu_min:
                 err = max(
                     np.max(np.abs(rd), initial=0.0),
                     np.max(np.abs(rp), initial=0.0),
@@ -158,7 +160,7 @@ def interior_point(
                 )
                 if err > 10 * mu:
                     break
-                mu = max(MU_MIN, min(KAPPA * mu, mu**1.5))
+                mu = max(mu_min, min(KAPPA * mu, mu**1.5))
             if hessian == "hybrid" and sub == "bfgs" and kkt <= switch_ratio * kkt0:
                 sub = "newton"
             if sub == "gauss-newton" and (mu <= GN_MU or kkt <= GN_RATIO * kkt0):
