@@ -37,9 +37,9 @@ class ProblemEvaluation:
 
     @cached_property
     def dynamics(self) -> DynamicsEvaluation | None:
-        if not all(np.all(np.isfinite(s)) for s in (self.q, self.v, self.a)):
+        if not (np.isfinite(self.q).all() and np.isfinite(self.v).all() and np.isfinite(self.a).all()):
             return None
-        return DynamicsEvaluation(self.problem.robot, self.q, self.v, self.a)
+        return DynamicsEvaluation.of_checked(self.problem.robot, self.q, self.v, self.a)
 
     def _lam(self, tau: np.ndarray) -> np.ndarray:
         """λ_k = w_k W τ_k ``(N, nv)``: the weights of eq. (13) and of eq. (14)'s second term."""

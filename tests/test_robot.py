@@ -181,6 +181,21 @@ def test_with_gravity_reaches_the_recursions_and_mutating_the_model_is_refused()
         rnea(mutated, q, v, a)
 
 
+
+def test_a_problem_sees_a_mutated_model_gravity_too() -> None:
+    """The problem's evaluations skip the state checks of the public functions (the states are
+    its own), not the check of the model's gravity."""
+    from motionopt import MotionProblem
+
+    mutated = load_robot(TWO_LINK)
+    problem = MotionProblem(mutated, [0.0, 0.0], [0.5, -0.5], tf=1.0, limits=False)
+    x = problem.initial_guess()
+    problem.cost(x)  # fine before
+    mutated.model.gravity = pin.Motion.Zero()
+    for evaluate in (problem.cost, problem.gradient, problem.hessian):
+        with pytest.raises(MotionoptError, match="with_gravity"):
+            evaluate(x)
+
 # ----------------------------------------------------------------------------- pickling
 def test_pickle_is_small_and_returns_the_same_robot_in_this_process() -> None:
     robot = cached_robot("ur5")

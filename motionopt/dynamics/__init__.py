@@ -101,12 +101,16 @@ def _check_backend(name: str | None, what: str = "backend") -> str:
     return name
 
 
-def _batch(robot: Robot, *arrays: np.ndarray, names=("q", "v", "a")) -> tuple[list[np.ndarray], bool]:
+def _check_gravity(robot: Robot) -> None:
     if not np.array_equal(robot.model.gravity.vector, robot.recursion_model.gravity):
         raise MotionoptError(
             f"robot {robot.name!r}: model.gravity was changed after loading, which the recursions do not "
             "see; use robot.with_gravity(g) instead"
         )
+
+
+def _batch(robot: Robot, *arrays: np.ndarray, names=("q", "v", "a")) -> tuple[list[np.ndarray], bool]:
+    _check_gravity(robot)
     n = robot.nv
     out, single = [], None
     for name, x in zip(names, arrays):
@@ -234,10 +238,24 @@ class DynamicsEvaluation:
     """
 
     def __init__(self, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str | None = None) -> None:
-        (self.q, self.v, self.a), _ = _batch(robot, q, v, a)
+        (q, v, a), _ = _batch(robot, q, v, a)
+        self._setup(robot, q, v, a, _check_backend(backend))
+
+    @classmethod
+    def of_checked(cls, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> DynamicsEvaluation:
+        """The same for states the caller has checked: finite float ``(N, nv)`` arrays (a
+        problem's quadrature nodes), with the default backend. It skips the constructor's shape
+        and finiteness checks (≈ 10 µs, a tenth of a 7-dof J evaluation)."""
+        _check_gravity(robot)
+        self = cls.__new__(cls)
+        self._setup(robot, q, v, a, default_backend())
+        return self
+
+    def _setup(self, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, backend: str) -> None:
+        self.q, self.v, self.a = q, v, a
         self.robot = robot
         self.model = robot.recursion_model
-        self.backend = _check_backend(backend)
+        self.backend = backend
         self._fd: First | None = None
         self._dtau: np.ndarray | None = None
         if self.backend == "numba":

@@ -57,6 +57,8 @@ def _arg(x, dtype=float) -> np.ndarray:
     and the RecursionModel's arrays are read-only: passed as they are, each kernel would
     compile a second time on its first real call.
     """
+    if type(x) is np.ndarray and x.dtype == dtype and x.flags.c_contiguous and x.flags.writeable:
+        return x  # the common case, without np.require's overhead (a few µs per argument)
     return np.require(x, dtype, ("C", "W"))
 
 

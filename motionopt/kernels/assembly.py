@@ -26,26 +26,28 @@ def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrat
     dp1 = beta.shape[2]
     w = dp1 * n
     H = np.zeros((m * n, m * n))
-    T = np.empty((n, w))
-    TW = np.empty((n, w))
-    for k in range(N):
-        s = k // quadrature
+    # Gauss–Newton term per knot span: its `quadrature` nodes stacked, T_s = [T_k]_k is
+    # (quadrature n, w) and the span block gains T_sᵀ diag(w_k W) T_s, one BLAS product
+    # (the per-node scalar loops took two thirds of the assembly)
+    T = np.empty((quadrature * n, w))
+    TW = np.empty((quadrature * n, w))
+    for s in range(N // quadrature):
         off = s * n
-        for i in range(n):
-            for c in range(dp1):
-                b0, b1, b2 = beta[0, k, c], beta[1, k, c], beta[2, k, c]
-                for j in range(n):
-                    T[i, c * n + j] = b0 * dtau[k, i, j] + b1 * dtau[k, i, n + j] + b2 * dtau[k, i, 2 * n + j]
-            wi = node_weights[k] * weights[i]
-            for r in range(w):
-                TW[i, r] = wi * T[i, r]
-        for r in range(w):
-            for c in range(r, w):
-                acc = 0.0
-                for i in range(n):
-                    acc += TW[i, r] * T[i, c]
-                H[off + r, off + c] += acc
-        if exact:
+        for kk in range(quadrature):
+            k = s * quadrature + kk
+            for i in range(n):
+                row = kk * n + i
+                wi = node_weights[k] * weights[i]
+                for c in range(dp1):
+                    b0, b1, b2 = beta[0, k, c], beta[1, k, c], beta[2, k, c]
+                    for j in range(n):
+                        t = b0 * dtau[k, i, j] + b1 * dtau[k, i, n + j] + b2 * dtau[k, i, 2 * n + j]
+                        T[row, c * n + j] = t
+                        TW[row, c * n + j] = wi * t
+        H[off : off + w, off : off + w] += np.dot(TW.T, T)
+    if exact:
+        for k in range(N):
+            off = (k // quadrature) * n
             # Σ_{x,y} β_x(c) β_y(e) blocks[x][y][j, l]; the (a, a), (a, v), (v, a) blocks are zero
             for c in range(dp1):
                 bq, bv, ba = beta[0, k, c], beta[1, k, c], beta[2, k, c]
@@ -64,7 +66,7 @@ def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrat
                                 + k_vv * vv[k, j, l]
                                 + k_aq * aq[k, j, l]
                             )
-    # mirror the upper triangle (blocks with e ≥ c were summed; within c = e, rows and columns)
+    # mirror the upper triangle (exact blocks with e ≥ c were summed; within c = e, rows and columns)
     for r in range(m * n):
         for c in range(r + 1, m * n):
             H[c, r] = H[r, c]

@@ -4,6 +4,8 @@ where it is not, and the step d = −H̃⁻¹ ∇J with a unit first trial step.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.linalg
 
@@ -15,12 +17,21 @@ from .result import NOT_FINITE, status_message
 __all__ = ["Newton", "newton_direction", "to_banded"]
 
 
+@functools.lru_cache(maxsize=32)
+def _band_index(n: int, bandwidth: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices into an ``(n, n)`` matrix of the lower band storage's entries, and where they go."""
+    k, j = np.divmod(np.arange((bandwidth + 1) * n), n)
+    inside = j + k < n
+    return ((j + k) * n + j)[inside], np.flatnonzero(inside)
+
+
 def to_banded(H: np.ndarray, bandwidth: int) -> np.ndarray:
-    """Lower band storage ``(bandwidth + 1, n)`` of a symmetric matrix: ``ab[k, j] = H[j + k, j]``."""
+    """Lower band storage ``(bandwidth + 1, n)`` of a symmetric matrix: ``ab[k, j] = H[j + k, j]``
+    (zero below the matrix's end)."""
     n = H.shape[0]
+    source, target = _band_index(n, min(bandwidth, n - 1))
     ab = np.zeros((bandwidth + 1, n))
-    for k in range(min(bandwidth, n - 1) + 1):
-        ab[k, : n - k] = np.diagonal(H, -k)
+    ab.reshape(-1)[target] = np.ascontiguousarray(H).reshape(-1)[source]
     return ab
 
 
