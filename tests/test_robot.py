@@ -181,7 +181,6 @@ def test_with_gravity_reaches_the_recursions_and_mutating_the_model_is_refused()
         rnea(mutated, q, v, a)
 
 
-
 def test_a_problem_sees_a_mutated_model_gravity_too() -> None:
     """The problem's evaluations skip the state checks of the public functions (the states are
     its own), not the check of the model's gravity."""
@@ -195,6 +194,7 @@ def test_a_problem_sees_a_mutated_model_gravity_too() -> None:
     for evaluate in (problem.cost, problem.gradient, problem.hessian):
         with pytest.raises(MotionoptError, match="with_gravity"):
             evaluate(x)
+
 
 # ----------------------------------------------------------------------------- pickling
 def test_pickle_is_small_and_returns_the_same_robot_in_this_process() -> None:
