@@ -73,6 +73,25 @@ class ProblemEvaluation:
         return gP[p.free].ravel()
 
     @cached_property
+    def contraction(self):
+        """Σ_i λ_i ∂²τ_i at the nodes, λ = w_k W τ_k (:class:`~motionopt.dynamics.SecondOrderContraction`;
+        with numba computed together with ∂τ)."""
+        return self.dynamics.contraction(self._lam(self.dynamics.tau))
+
+    def prepare_hessian(self) -> None:
+        """For a caller that will ask for the Hessian at this x (Newton): with the compiled
+        kernels, compute ∂τ (and the λ-contraction of the exact Hessian) now, in their one pass,
+        so that the gradient takes λᵀ ∂τ from ∂τ instead of a separate reverse-mode pass
+        (one kernel call of three per Newton iteration saved)."""
+        dyn = self.dynamics
+        if dyn is None or dyn.backend != "numba" or "gradient" in self.__dict__:
+            return
+        if self.problem.hessian_kind == "exact":
+            self.contraction  # noqa: B018
+        else:
+            dyn.dtau  # noqa: B018
+
+    @cached_property
     def hessian(self) -> np.ndarray:
         """Eq. (14), assembled from span blocks: the first term ∫ ∂τᵀ/∂P W ∂τ/∂P dt (positive
         semidefinite), plus, for ``hessian="exact"``, ∫ Σ_i λ_i ∂²τ_i/∂P² dt."""
@@ -85,7 +104,7 @@ class ProblemEvaluation:
         spans, Q = b.spans, b.quadrature
         beta = b.local  # (3, N, d+1): B, Ḃ, B̈ on the active control points
         exact = p.hessian_kind == "exact"
-        s = dyn.contraction(self._lam(dyn.tau)) if exact else None  # with numba, computes ∂τ in the same pass
+        s = self.contraction if exact else None  # with numba, computes ∂τ in the same pass
         if dyn.backend == "numba":  # the same assembly, compiled
             blocks = (s.qq, s.vv, s.qv, s.aq) if exact else None
             H = kernels.banded_hessian(dyn.dtau, b.local, b.node_weights, p.weights, blocks, p.m, Q)

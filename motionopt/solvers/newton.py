@@ -75,6 +75,7 @@ class Newton(Direction):
         self.objective = objective
 
     def direction(self, it: int, x: np.ndarray, g: np.ndarray, gnorm: float) -> tuple[np.ndarray, float, bool]:
+        self.objective.hessian_follows = True  # from now on (a hybrid switches here)
         with np.errstate(all="ignore"):
             H = self.objective.hessian(x)
         if not np.all(np.isfinite(H)):

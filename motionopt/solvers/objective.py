@@ -21,6 +21,9 @@ class Objective:
     def __init__(self, problem: MotionProblem) -> None:
         self.problem = problem
         self.nfev = self.njev = self.nhev = 0
+        # set by a method that asks for the Hessian wherever it asked for the gradient (Newton):
+        # the gradient then comes from the Hessian's kernel pass (ProblemEvaluation.prepare_hessian)
+        self.hessian_follows = False
         self._key: bytes | None = None
         self._evaluation: ProblemEvaluation | None = None
 
@@ -39,7 +42,10 @@ class Objective:
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """∇J(x) ``(size,)``; counts one gradient evaluation."""
         self.njev += 1
-        return self.evaluation(x).gradient
+        evaluation = self.evaluation(x)
+        if self.hessian_follows:
+            evaluation.prepare_hessian()
+        return evaluation.gradient
 
     def cost_and_gradient(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """(J, ∇J) at x; counts one of each."""
