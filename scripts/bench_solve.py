@@ -21,8 +21,12 @@ process (after one warm-up solve per problem). Before anything is timed the Pino
 checked against problem.cost/gradient (1e-10 relative) and crocoddyl's forward dynamics against
 pinocchio.aba/rnea; a disagreement aborts the run.
 
+Targets 1 and 2 are also measured with the methods interleaved (--target-rounds rounds of newton,
+(2) and, on the 7-dof problem, (3); ratio of the medians), which a load that changes during the
+run distorts less than the table's consecutive blocks of runs.
+
 Usage: python scripts/bench_solve.py [--quick] [--repeats 5] [--problems two_link_lift talos_arm_reach]
-                                     [--markdown OUT.md]
+                                     [--target-rounds 11] [--markdown OUT.md]
 """
 
 from __future__ import annotations
@@ -663,6 +667,39 @@ def verdicts(rows, evals, problems) -> list[str]:
     return out
 
 
+def interleaved_targets(problems: dict, rounds: int, args) -> list[str]:
+    """Targets 1 and 2 again, each method timed once per round, the rounds interleaved (newton, (2),
+    (3) on the 7-dof problem), ratio of the medians over the rounds: on a machine whose load
+    changes during a run, the blocks of consecutive runs of the table can see different loads."""
+    tol = TOLS[0]
+    out = []
+    for name, problem in problems.items():
+        fns = {"newton": lambda p=problem: run_motionopt(p, tol, "newton", args.steepest_cap)}
+        fns[BASELINE] = lambda p=problem: run_baseline(p, tol, args)
+        if name == "talos_arm_reach":
+            fns[FD] = lambda p=problem: run_fd(p, tol, args)
+        times: dict[str, list[float]] = {k: [] for k in fns}
+        for _ in range(rounds):
+            for k, fn in fns.items():
+                t0 = time.perf_counter()
+                fn()
+                times[k].append(time.perf_counter() - t0)
+        med = {k: statistics.median(v) for k, v in times.items()}
+        frac = med["newton"] / med[BASELINE]
+        verdict = "MET" if frac <= 0.2 else "NOT MET"
+        out.append(
+            f"Target 1 interleaved ({name}, tol {tol:g}, {rounds} rounds): newton {1e3 * med['newton']:.1f} ms, "
+            f"(2) {1e3 * med[BASELINE]:.1f} ms (medians): {frac:.3f} (need <= 0.2) -> {verdict}"
+        )
+        if FD in med:
+            speed = med[FD] / med["newton"]
+            out.append(
+                f"Target 2 interleaved ({name}, tol {tol:g}, {rounds} rounds): (3) {1e3 * med[FD]:.0f} ms: "
+                f"{speed:.1f}x newton (need >= 30) -> {'MET' if speed >= 30 else 'NOT MET'}"
+            )
+    return out
+
+
 def machine() -> list[str]:
     cpu = platform.machine()
     cpuinfo = Path("/proc/cpuinfo")
@@ -702,6 +739,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--croc-threads", type=int, default=1, help="ShootingProblem.nthreads (%(default)s)")
     parser.add_argument("--eval-repeats", type=int, default=None, help="repeats of the per-evaluation timings")
     parser.add_argument("--markdown", metavar="OUT.md", help="also write the tables as Markdown")
+    parser.add_argument(
+        "--target-rounds", type=int, default=11, help="interleaved rounds for targets 1-2 (0: none; %(default)s)"
+    )
     parser.add_argument("--backend", choices=dynamics.BACKENDS, default=dynamics.default_backend())
     args = parser.parse_args(argv)
     dynamics.set_default_backend(args.backend)
@@ -780,6 +820,7 @@ def main(argv: list[str] | None = None) -> None:
             )
         evals.append(evaluation_costs(name, problem, eval_repeats, croc))
 
+    interleaved = interleaved_targets(problems, args.target_rounds, args) if args.target_rounds > 0 else []
     end_load, busy_end = load_line("at end")
     notes = [
         "final J and ‖∇J‖ are motionopt's exact J and gradient at the returned x; 'reached' = ‖∇J‖ < tol",
@@ -802,7 +843,7 @@ def main(argv: list[str] | None = None) -> None:
     ]
     if crocs:
         text += ["", "Crocoddyl FDDP:", croc_table(crocs)]
-    text += ["", *verdicts(rows, evals, list(problems)), "", end_load]
+    text += ["", *verdicts(rows, evals, list(problems)), *interleaved, "", end_load]
     print("\n".join(text))
     if args.markdown:
         prelim = busy or busy_end
@@ -822,7 +863,7 @@ def main(argv: list[str] | None = None) -> None:
         ]
         if crocs:
             md += ["", "Crocoddyl FDDP:", "", croc_table(crocs, markdown=True)]
-        md += ["", *(f"- {x}" for x in verdicts(rows, evals, list(problems)))]
+        md += ["", *(f"- {x}" for x in [*verdicts(rows, evals, list(problems)), *interleaved])]
         Path(args.markdown).write_text("\n".join(md).lstrip() + "\n")
         print(f"\nwrote {args.markdown}")
 
