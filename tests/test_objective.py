@@ -1,4 +1,4 @@
-"""The counted objective of a solve: where Newton asks for the Hessian at every point where it
+"""The counted objective of a solve: where Newton or the trust region asks for the Hessian at every point where it
 asked for the gradient, the gradient comes from the Hessian's kernel pass (∂τ with the
 λ-contraction), not from a separate reverse-mode pass — with the same value.
 
@@ -47,7 +47,8 @@ def test_prepared_gradient_equals_the_reverse_mode_one_and_the_numpy_one(hessian
     np.testing.assert_array_equal(prepared.hessian, plain.hessian)  # the same kernel calls, reused
 
 
-def test_newton_takes_no_reverse_mode_pass_after_its_first_step(talos, monkeypatch):
+@pytest.mark.parametrize("method", ["newton", "trust-region"])
+def test_newton_takes_no_reverse_mode_pass_after_its_first_step(talos, monkeypatch, method):
     calls = []
     vjp = kernels.vjp
 
@@ -56,7 +57,7 @@ def test_newton_takes_no_reverse_mode_pass_after_its_first_step(talos, monkeypat
         return vjp(*args, **kwargs)
 
     monkeypatch.setattr(kernels, "vjp", counted)
-    r = solve(talos, "newton", tol=1e-6)
+    r = solve(talos, method, tol=1e-6)
     assert r.success and r.njev > 10
     assert len(calls) == 1  # the gradient at x0, before the first Hessian
 

@@ -118,6 +118,7 @@ def trust_region_loop(
 
 
 def _loop(objective: Objective, x, f, g, stop, max_iter, options, record):
+    objective.hessian_follows = True  # the Hessian is asked for at every point the gradient is
     return trust_region_loop(
         objective.cost,
         objective.gradient,
