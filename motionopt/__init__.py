@@ -26,9 +26,27 @@ from .results import load_result, save_result
 from .robot import Robot, example_robot_names, load_robot
 from .solvers import SolveResult, solve
 from .spec import ProblemSpec, SolverOptions
-from .study import compare
 
 __version__ = "0.1.0"
+
+# Imported on first use (PEP 562): a solve does not need the study behind compare, and a
+# command-line run starts faster without it.
+_LAZY = {"compare": "study"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "Limits",

@@ -11,7 +11,6 @@ import numpy as np
 from .exceptions import MotionoptError
 from .results import load_result
 from .solvers import SolveResult
-from .viewer import keyframe_times, serve, write_html
 
 __all__ = ["replay"]
 
@@ -42,6 +41,8 @@ def replay(
         rate = float(fps) if math.isfinite(float(fps)) and float(fps) > 0 else None
     except (TypeError, ValueError):
         rate = None
+    from .viewer import keyframe_times, serve, write_html  # here: a solve does not need the viewer
+
     # sampled at the page's keyframe times, so the page shows the solved motion exactly there
     # (a bad fps is reported by the viewer)
     t = keyframe_times(p.tf, rate) if rate else np.array([0.0, p.tf])
