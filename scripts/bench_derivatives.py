@@ -273,12 +273,15 @@ CLI_PROBLEM = "robots/talos_arm_reach.toml"
 CLI_STARTS = 7
 
 
-def cli_first_iteration(env: dict, tmp: str, extra: tuple[str, ...] = ()) -> float:
+def cli_first_iteration(env: dict, tmp: str, extra: tuple[str, ...] = ()) -> tuple[float, float]:
     """Seconds from launching ``motionopt optimize CLI_PROBLEM`` (a fresh process) to the moment its
-    iteration-0 log line arrives on the pipe."""
+    iteration-0 log line arrives on the pipe, and the CPU seconds of the whole run (which a busy
+    machine does not inflate as it does wall time)."""
+    import resource
     import subprocess
 
     cmd = [sys.executable, "-m", "motionopt", "optimize", str(ROOT / CLI_PROBLEM), "-o", f"{tmp}/cli.json", *extra]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=tmp)
     first = math.nan
@@ -286,7 +289,8 @@ def cli_first_iteration(env: dict, tmp: str, extra: tuple[str, ...] = ()) -> flo
         if math.isnan(first) and line.split()[:1] == ["0"]:
             first = time.perf_counter() - t0
     proc.wait()
-    return first
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return first, (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
 
 
 def compile_times() -> list[str]:
@@ -311,10 +315,12 @@ def compile_times() -> list[str]:
                 f"ensure_compiled), {wall:.2f} s process wall time, {cpu:.2f} s CPU; compiled={compiled}"
             )
         for label, extra in (("limits on (the file's default)", ()), ("--no-limits", ("--no-limits",))):
-            times = [cli_first_iteration(env, tmp, extra) for _ in range(CLI_STARTS)]
+            runs = [cli_first_iteration(env, tmp, extra) for _ in range(CLI_STARTS)]
+            times, cpu = [r[0] for r in runs], [r[1] for r in runs]
             out.append(
                 f"warm CLI start, `motionopt optimize {CLI_PROBLEM}` {label}: iteration 0 printed after "
-                f"{statistics.median(times):.2f} s (median of {CLI_STARTS}; min {min(times):.2f}, max {max(times):.2f})"
+                f"{statistics.median(times):.2f} s (median of {CLI_STARTS}; min {min(times):.2f}, "
+                f"max {max(times):.2f}); the whole run took {statistics.median(cpu):.2f} s CPU (median)"
             )
     load = os.getloadavg()
     out.append(f"load average after the compile section: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (1/5/15 min)")
