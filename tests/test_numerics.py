@@ -136,13 +136,15 @@ def test_absurdly_short_motion_stops_with_a_finite_iterate(method, tf):
     assert r.success == (r.status == CONVERGED)
 
 
-def test_overflow_at_the_start_is_reported_not_raised():
+@pytest.mark.parametrize("method", ["newton", "trust-region"])  # the line-search driver and the trust region
+def test_overflow_at_the_start_is_reported_not_raised(method):
     p = lift(tf=1e-150)  # states finite (~1e300), torques² overflow
-    r = solve(p, "newton")
+    r = solve(p, method)
     assert not r.success and r.status == NOT_FINITE
     assert "not finite at the initial guess" in r.message
     assert np.all(np.isfinite(r.x))
     np.testing.assert_array_equal(r.x, p.initial_guess())
+    assert r.nit == 0 and len(r.history["fun"]) == 1
 
 
 HEAVY_URDF = """<?xml version="1.0"?>

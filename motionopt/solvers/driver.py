@@ -74,6 +74,18 @@ class _Run:
         }
         self.x = self.f = self.g = None
 
+    def start(self, x: np.ndarray) -> tuple[float, np.ndarray, SolveResult | None]:
+        """J and its gradient at the start ``x`` ``(size,)``, and the ``NOT_FINITE`` result to
+        return at once if either is not finite (else ``None``)."""
+        with np.errstate(all="ignore"):
+            f, g = self.objective.cost_and_gradient(x)
+        if np.isfinite(f) and np.all(np.isfinite(g)):
+            return f, g, None
+        self.x, self.f, self.g = x, f, g
+        self.history["fun"].append(float(f))
+        message = status_message(NOT_FINITE, quantity="J or its gradient", where="the initial guess")
+        return f, g, self.result(NOT_FINITE, message)
+
     def record(self, x, f, g, step, submethod, modified=False) -> None:
         self.x, self.f, self.g = x, f, g
         h = self.history
@@ -123,12 +135,9 @@ def run(
     """Minimize from ``x`` with the directions of ``method``; returns the result (Ctrl-C returns
     the best iterate with status ``INTERRUPTED``)."""
     r = _Run(objective, options.method, options, callback)
-    with np.errstate(all="ignore"):
-        f, g = objective.cost_and_gradient(x)
-    if not (np.isfinite(f) and np.all(np.isfinite(g))):
-        r.x, r.f, r.g = x, f, g
-        r.history["fun"].append(float(f))
-        return r.result(NOT_FINITE, status_message(NOT_FINITE, quantity="J or its gradient", where="the initial guess"))
+    f, g, failed = r.start(x)
+    if failed is not None:
+        return failed
     method.start(f, g)
     r.record(x, f, g, 0.0, method.name)
     try:

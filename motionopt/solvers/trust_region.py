@@ -144,13 +144,10 @@ def run_trust_region(
 ) -> SolveResult:
     """Minimize from x; ``own_start``: x is the problem's initial guess (see the coarse stage)."""
     r = _Run(objective, options.method, options, callback)
+    f, g, failed = r.start(x)
+    if failed is not None:
+        return failed
     problem = objective.problem
-    with np.errstate(all="ignore"):
-        f, g = objective.cost_and_gradient(x)
-    if not (np.isfinite(f) and np.all(np.isfinite(g))):
-        r.x, r.f, r.g = x, f, g
-        r.history["fun"].append(float(f))
-        return r.result(NOT_FINITE, status_message(NOT_FINITE, quantity="J or its gradient", where="the initial guess"))
     stop = options.stopping_rule(f)
     r.record(x, f, g, 0.0, "trust-region")
     name = "trust-region"
