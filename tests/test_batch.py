@@ -89,6 +89,9 @@ def test_warm_start_plan_is_nearest_earlier_problem():
         assert seeds[i] == int(np.argmin(d))
     # features: each varied input scaled to unit spread, constant ones dropped (q0, weights here)
     assert F.shape == (len(problems), 3) and np.allclose(F.std(axis=0), 1.0)
+    # a problem that could not be built (None) neither seeds nor is seeded; the others keep their plan
+    gapped = plan_warm_starts([problems[0], None, *problems[1:]])
+    assert gapped == [None, None, *(None if s is None else s + (s >= 1) for s in seeds[1:])]
 
 
 def test_warm_start_moves_the_neighbours_ends():

@@ -102,11 +102,7 @@ def solve_many(
     tasks = [None if i in failures else Task(i, t, dict(solver_options)) for i, t in enumerate(tables)]
     seeds = None
     if warm_start == "nearest":
-        ok = [i for i, p in enumerate(built) if p is not None]
-        plan = plan_warm_starts([built[i] for i in ok])
-        seeds = [None] * len(built)
-        for k, i in enumerate(ok):
-            seeds[i] = None if plan[k] is None else ok[plan[k]]
+        seeds = plan_warm_starts(built)
 
     def warm_from(i: int, seed: Outcome):
         s = built[seed.index]

@@ -111,11 +111,7 @@ def run_batch(
     _prepare(outdir, batch, warm_start, robot)
     seeds: list[int | None] | None = None
     if warm_start == "nearest":
-        ok = [i for i, p in enumerate(problems) if p is not None]
-        plan = plan_warm_starts([problems[i] for i in ok])
-        seeds = [None] * len(items)
-        for k, i in enumerate(ok):
-            seeds[i] = None if plan[k] is None else ok[plan[k]]
+        seeds = plan_warm_starts(problems)
     records: dict[int, dict[str, Any]] = {}
     done: dict[int, Outcome] = {}
     for i, it in enumerate(items):

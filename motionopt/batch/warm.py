@@ -38,16 +38,19 @@ def _compatible_key(p) -> tuple:
 
 def plan_warm_starts(problems: Sequence) -> list[int | None]:
     """For each problem, the index of its seed (the nearest earlier compatible problem in
-    :func:`features`), or ``None`` for a cold start (the first of each compatible group)."""
-    F = features(problems)
-    keys = [_compatible_key(p) for p in problems]
-    seeds: list[int | None] = []
-    for i in range(len(problems)):
-        earlier = [j for j in range(i) if keys[j] == keys[i]]
-        if not earlier:
-            seeds.append(None)
-            continue
-        d = np.linalg.norm(F[earlier] - F[i], axis=1)
-        seeds.append(earlier[int(np.argmin(d))])  # ties: the earliest
-    return seeds
+    :func:`features`), or ``None`` for a cold start (the first of each compatible group).
 
+    A ``None`` entry (a problem that could not be built) neither seeds nor is seeded; the
+    others are planned among themselves, their indices those of ``problems``.
+    """
+    ok = [i for i, p in enumerate(problems) if p is not None]
+    built = [problems[i] for i in ok]
+    F = features(built)
+    keys = [_compatible_key(p) for p in built]
+    seeds: list[int | None] = [None] * len(problems)
+    for k in range(len(built)):
+        earlier = [j for j in range(k) if keys[j] == keys[k]]
+        if earlier:
+            d = np.linalg.norm(F[earlier] - F[k], axis=1)
+            seeds[ok[k]] = ok[earlier[int(np.argmin(d))]]  # ties: the earliest
+    return seeds
