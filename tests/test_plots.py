@@ -113,3 +113,18 @@ def test_plot_motion_stick_figure_of_the_two_link_arm(tmp_path, saved_figures, r
     tip = bottom.lines[11]
     assert tip.get_label() == "tip path"
     assert tip.get_xdata()[0] == pytest.approx(x0[-1], abs=1e-12)
+
+
+def test_plot_result_of_a_limited_solve_names_the_kkt_residual(tmp_path, saved_figures):
+    from helpers import ROOT
+
+    from motionopt.problem_file import load_problem
+
+    limited = solve(load_problem(ROOT / "robots" / "talos_arm_reach.toml"))
+    plot_result(limited, tmp_path / "l.png")
+    free = solve(lift(), "newton")
+    plot_result(free, tmp_path / "f.png")
+    fig_l, fig_f = saved_figures
+    assert "KKT residual = " in fig_l._suptitle.get_text() and "‖∇J‖" not in fig_l._suptitle.get_text()
+    assert fig_l.axes[3].lines[1].get_label() == "KKT residual"
+    assert "‖∇J‖ = " in fig_f._suptitle.get_text() and fig_f.axes[3].lines[1].get_label() == "‖∇J‖"
