@@ -42,11 +42,6 @@ def _unit(robot, kind: int) -> str:
     return " or ".join(sorted(units))
 
 
-def _residual(result: SolveResult) -> str:
-    """What ``grad_norm`` holds: the KKT residual of a limited solve, else ‖∇J‖."""
-    return "KKT residual" if result.get("kkt") is not None else "‖∇J‖"
-
-
 def plot_result(result: SolveResult, path: str | os.PathLike) -> Path:
     """Four panels: q(t), q̇(t), τ(t) of the result with the limits dashed, and J and ‖∇J‖ (the
     KKT residual of a limited solve) per iteration."""
@@ -73,7 +68,7 @@ def plot_result(result: SolveResult, path: str | os.PathLike) -> Path:
     ax = axes[1, 1]
     h = result.history
     ax.semilogy(h["iteration"], h["fun"], "o-", ms=3, label="J")
-    residual = _residual(result)
+    residual = result.residual_name
     ax.semilogy(h["iteration"], h["grad_norm"], "s-", ms=3, label=residual)
     ax.axhline(result.tol, color="grey", ls=":", label=f"tol = {result.tol:g}")
     ax.set_xlabel("iteration")
@@ -98,7 +93,7 @@ def plot_convergence(results: Mapping[str, SolveResult], path: str | os.PathLike
     tol = next(iter(results.values())).tol
     a2.axhline(tol, color="grey", ls=":", label=f"tol = {tol:g}")
     a1.set_ylabel("J [N²·m²·s]")
-    a2.set_ylabel(_residual(next(iter(results.values()))))
+    a2.set_ylabel(next(iter(results.values())).residual_name)
     for ax in (a1, a2):
         ax.set_xlabel("iteration")
         ax.set_xscale("symlog", linthresh=10)

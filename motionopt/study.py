@@ -75,7 +75,9 @@ def joint_units(robot) -> list[str]:
 
 def format_table(results: dict[str, SolveResult]) -> str:
     """The paper's table as aligned text (and valid Markdown)."""
-    head = ("method", "iterations", "final J", "‖g‖", "time [s]", "J evals", "∇J evals", "Hessian evals", "status")
+    kkt = any(r.residual_name != "‖∇J‖" for r in results.values())  # a limited problem: the KKT residual
+    head = ("method", "iterations", "final J", "KKT" if kkt else "‖g‖", "time [s]", "J evals", "∇J evals",
+            "Hessian evals", "status")  # fmt: skip
     rows = []
     for name, r in results.items():
         status = "converged" if r.success else ("interrupted" if r.interrupted else "not converged")

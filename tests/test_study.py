@@ -137,3 +137,16 @@ def test_compare_on_a_limited_problem_keeps_every_method_inside_the_model_limits
         assert over_position <= 1e-6 * np.max(hi - lo), method
         assert velocity_use <= 1.0 + 1e-6, method
         assert r.fun <= 1.001 * 11.8774, method  # the SLSQP reference of the limited problem
+
+
+def test_table_of_a_limited_problem_heads_its_residual_column_kkt(tmp_path):
+    from helpers import ROOT
+
+    from motionopt import load_result
+    from motionopt.problem_file import load_problem
+
+    limited = solve(load_problem(ROOT / "robots" / "talos_arm_reach.toml"))
+    assert format_table({"newton": limited}).splitlines()[0].split("|")[4].strip() == "KKT"
+    assert format_table({"newton": solve(lift(), "newton")}).splitlines()[0].split("|")[4].strip() == "‖g‖"
+    limited.save(tmp_path / "r.json")
+    assert load_result(tmp_path / "r.json").residual_name == "KKT residual"  # a loaded result knows it too

@@ -77,7 +77,7 @@ def check_out_dir(outdir: Path) -> None:
 
 
 def summary(result) -> str:
-    residual = "KKT residual" if getattr(result, "kkt", None) is not None else "|grad J|"
+    residual = "KKT residual" if result.residual_name == "KKT residual" else "|grad J|"
     text = (
         f"{result.method}: {result.message}\n"
         f"  J = {result.fun:.10g}, {residual} = {result.grad_norm:.3e}, {result.nit} iterations, "

@@ -90,6 +90,12 @@ class SolveResult(AttributeDict):
     :meth:`control_points` ``(m, nv)``. A result pickles (its robot by what it was loaded from).
     """
 
+    @property
+    def residual_name(self) -> str:
+        """What ``grad_norm`` holds: "KKT residual" (‖∇J + Gᵀz + Eᵀy‖) for a limited solve, else "‖∇J‖"."""
+        problem = self.get("problem")
+        return "KKT residual" if self.get("kkt") is not None or getattr(problem, "constrained", False) else "‖∇J‖"
+
     def control_points(self) -> np.ndarray:
         """The optimized control points ``(m, nv)``, boundary rows included."""
         return self.problem.control_points(self.x)
