@@ -196,8 +196,13 @@ def scatter_blocks(size: int, cols: np.ndarray, blocks: np.ndarray) -> np.ndarra
     the scatter handles one block per run."""
     if cols.shape[0] > 1:
         starts = np.flatnonzero(np.r_[True, np.any(cols[1:] != cols[:-1], axis=1)])
-        ends = np.r_[starts[1:], cols.shape[0]]
-        blocks, cols = np.stack([blocks[a:b].sum(axis=0) for a, b in zip(starts, ends)]), cols[starts]
+        if 2 * starts.size <= cols.shape[0]:
+            runs = np.diff(np.r_[starts, cols.shape[0]])
+            if np.all(runs == runs[0]):  # the nodes: the same count in every span
+                blocks = blocks.reshape(starts.size, runs[0], *blocks.shape[1:]).sum(axis=1)
+            else:
+                blocks = np.add.reduceat(blocks, starts, axis=0)
+            cols = cols[starts]
     idx = (cols[:, :, None] * (size + 1) + cols[:, None, :]).ravel()
     full = np.bincount(idx, weights=blocks.ravel(), minlength=(size + 1) ** 2).reshape(size + 1, size + 1)
     return full[:size, :size]

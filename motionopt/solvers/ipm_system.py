@@ -62,7 +62,8 @@ class RowJacobian:
         if self.blocks is not None:
             nt = (sigma.size - r) // 2
             s = (sigma[r : r + nt] + sigma[r + nt :]).reshape(self.blocks.shape[:2])
-            out += scatter_blocks(self.size, self.cols, np.einsum("kiw,ki,kiv->kwv", self.blocks, s, self.blocks))
+            weighted = np.swapaxes(self.blocks * s[:, :, None], 1, 2)  # (K, w, n_limited)
+            out += scatter_blocks(self.size, self.cols, weighted @ self.blocks)
         return out
 
 
