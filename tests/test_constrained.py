@@ -226,3 +226,13 @@ def test_fine_spline_reaches_the_gap_test():
     assert res.success and res.status == 0, res.message
     assert_within(p, res)
     assert res.fun <= 11.8774
+
+
+def test_duals_that_do_not_fit_the_rows_are_ignored():
+    p = load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+    cold = motionopt.solve(p)
+    odd = motionopt.solve(p, duals=np.ones(3))
+    np.testing.assert_array_equal(odd.x, cold.x)
+    assert odd.nit == cold.nit
+    again = motionopt.solve(p, x0=cold.x, duals=cold.multipliers)  # the solution itself, with its duals
+    assert again.success and again.nit < cold.nit / 2 and again.fun == pytest.approx(cold.fun, abs=1e-9)

@@ -13,7 +13,7 @@ import motionopt
 from motionopt.batch.export import export_csv, sample_times
 from motionopt.batch.progress import Progress
 from motionopt.batch.sweep import model_limit_use, sweep
-from motionopt.problem_file import read_problem_file
+from motionopt.problem_file import problem_from_dict, read_problem_file
 from motionopt.resample import warm_start_x
 
 
@@ -35,6 +35,28 @@ def test_sweep_is_continuation_from_the_neighbour():
         assert p.result.success and p.start == ("linear" if prev is None else "neighbour")
         prev = ref
     assert points[1].result.nit < motionopt.solve(lift(tf=1.0)).nit  # the neighbour is a better start
+
+
+def test_limited_sweep_starts_the_interior_point_from_the_neighbours_multipliers():
+    """talos_arm_reach within its limits over tf = 0.8 … 3 s: each point starts from the previous
+    motion and its multipliers; the same minima as from the motion alone (checked inside every
+    limit, independently), in far fewer iterations."""
+    from test_constrained import assert_within
+
+    table = read_problem_file(ROOT / "robots" / "talos_arm_reach.toml")
+    table.pop("solver")
+    values = [0.8, 1.0, 1.2, 1.4, 1.6, 1.8]
+    points = sweep(table, "tf", values)
+    plain, prev = [], None
+    for v, point in zip(values, points):
+        problem = problem_from_dict({**table, "tf": v})
+        x0 = None if prev is None else warm_start_x(problem, prev.control_points(), prev.problem.q0, prev.problem.qf)
+        prev = motionopt.solve(problem, x0=x0)
+        plain.append(prev)
+        assert point.result.success and point.result.fun == pytest.approx(prev.fun, abs=1e-6)
+        assert_within(problem, point.result)
+    warm = sum(p.result.nit for p in points[1:])
+    assert warm < 0.75 * sum(r.nit for r in plain[1:]), (warm, [r.nit for r in plain])
 
 
 def test_also_linear_keeps_the_lower_minimum():

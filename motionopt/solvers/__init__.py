@@ -64,6 +64,7 @@ def solve(
     options: SolverOptions | str | None = None,
     *,
     x0: np.ndarray | None = None,
+    duals: np.ndarray | None = None,
     callback: Callable[[dict], None] | None = None,
     **overrides: Any,
 ) -> SolveResult:
@@ -74,6 +75,9 @@ def solve(
             trust-region Newton, the relative stopping rule, the method's iteration cap), or a
             method name.
         x0: start (default ``problem.initial_guess()``).
+        duals: for a limited problem, the ``multipliers`` of a solved neighbour with the same
+            rows (same limits, spline and check times: e.g. the previous point of a sweep over
+            tf), to start the interior point's duals beside ``x0``; ignored otherwise.
         callback: called after every iteration with that iteration's history entry (not with
             ``starts`` > 1: the starts run in other processes).
         **overrides: options to change, by name (see :class:`~motionopt.spec.SolverOptions`):
@@ -120,7 +124,7 @@ def solve(
 
         return solve_multistart(solve, problem, options, x0)
     if getattr(problem, "constrained", False):  # joint limits or via points: the interior-point method
-        return solve_limited(problem, options, x0=x, callback=callback)
+        return solve_limited(problem, options, x0=x, duals=duals, callback=callback)
     objective = Objective(problem)
     with single_threaded_blas():
         if options.method == "trust-region":

@@ -74,6 +74,7 @@ def solve_limited(
     options: SolverOptions | None = None,
     *,
     x0: np.ndarray | None = None,
+    duals: np.ndarray | None = None,
     callback=None,
     dense_tol: float = DENSE_TOL,
     per_span: int = DENSE_PER_SPAN,
@@ -84,7 +85,9 @@ def solve_limited(
     ``"newton"`` (exact, eq. 14 with the torque multipliers; Gauss–Newton while the barrier
     parameter is large), ``"bfgs"`` (damped BFGS), ``"hybrid"`` (BFGS, then exact),
     ``"steepest"`` (a multiple of the identity). ``options.line_search`` does not apply: steps
-    are accepted by backtracking on the merit function.
+    are accepted by backtracking on the merit function. ``duals``: the ``multipliers`` of a
+    solved neighbour with the same rows (the previous point of a sweep) start the interior
+    point beside ``x0``; ignored where the rows differ.
 
     Returns a :class:`~motionopt.solvers.SolveResult` with, besides the usual fields:
     ``kkt`` (‖∇J + Gᵀz + Eᵀy‖, which ``grad_norm`` also holds), ``limit_use`` (per kind: the
@@ -117,7 +120,7 @@ def solve_limited(
     history: dict | None = None
     totals = [0, 0, 0, 0]
     with threadpool_limits(limits=1, user_api="blas"):
-        for refinement in range(MAX_REFINEMENTS + 1):  # noqa: B007 (reported below)
+        for refinement in range(MAX_REFINEMENTS + 1):
             torque = TorqueConstraints(problem, limits, extra)
             res = interior_point(
                 problem,
@@ -129,6 +132,7 @@ def solve_limited(
                 max_iter=max(cap - totals[0], 0),
                 hessian=method,
                 switch_ratio=switch_ratio,
+                z0=None if duals is None or refinement else np.asarray(duals, dtype=float),
                 callback=callback,
             )
             history = _merge(history, res.history)

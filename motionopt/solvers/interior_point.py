@@ -35,6 +35,7 @@ __all__ = ["IPMResult", "interior_point"]
 
 FRACTION = 0.99  # fraction to the boundary (at least; 1 − μ once μ < 0.01)
 MU0 = 1.0  # initial barrier parameter (rows are normalized, J scaled to ‖∇J‖∞ ≤ 100)
+WARM_SLACK = 1e-4  # slack floor with warm duals (cold: 1e-2)
 MU_MIN = 1e-11  # floor of μ (lower where the gap test needs it)
 KAPPA = 0.2  # monotone decrease μ ← min(KAPPA μ, μ^1.5) once the barrier problem is solved
 SIGMA = 0.05  # after a full, unmodified step: μ ← min(μ, SIGMA · sᵀz / rows)
@@ -76,12 +77,15 @@ def interior_point(
     gap_tol: float | None = None,
     feas_tol: float = 1e-9,
     mu0: float = MU0,
+    z0: np.ndarray | None = None,
 ) -> IPMResult:
     """Run the interior-point iterations from ``x0``.
 
     Args:
         evaluate: ``x -> ev`` with ``ev.cost``, ``ev.gradient``, ``ev.dynamics`` (at the nodes)
             and ``ev.extra`` (dynamics at the extra torque check times, or None).
+        z0: duals ``(rows,)`` in J units to start from (``IPMResult.z`` of a neighbouring problem
+            with the same rows, e.g. the previous point of a sweep); ignored if the rows differ.
         tol: stop when ‖∇J + Gᵀz + Eᵀy‖ < tol (J units, the unconstrained test on the
             Lagrangian), the rows hold to ``feas_tol`` and Σ s z ≤ gap_tol·max(1, J).
         hessian: "newton" (exact H_L), "bfgs" (damped BFGS of H_L), "hybrid" (BFGS until the
@@ -108,9 +112,15 @@ def interior_point(
     sf = min(1.0, 100.0 / max(np.max(np.abs(grad)), 1e-300))
     g = sysm.values(x, ev)
     p = g.size
-    s = np.maximum(-g, 1e-2)
-    mu = mu0
-    z = mu / s
+    if z0 is not None and z0.shape == g.shape:  # warm duals: the barrier starts at their complementarity
+        s = np.maximum(-g, WARM_SLACK)
+        z = np.maximum(z0 * sf, 1e-8)
+        mu = max(float(s @ z) / max(p, 1), 1e-9)
+        z = np.maximum(z, 1e-3 * mu / s)
+    else:
+        s = np.maximum(-g, 1e-2)
+        mu = mu0
+        z = mu / s
     y = np.zeros(E.shape[0])
     nu = 1.0
     Bq = None  # quasi-Newton H_L
