@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = ["COMPILE_SECONDS", "cache_is_warm", "ensure_compiled", "kernels", "status"]
 
-COMPILE_SECONDS = 20  # cold compile of all kernels, measured on 2 cores (docs/BENCHMARKS.md)
+COMPILE_SECONDS = 25  # cold compile of all kernels: 22–23 s of CPU time here (docs/BENCHMARKS.md)
 _state = {"ready": False, "compiled": False, "seconds": 0.0}
 
 
