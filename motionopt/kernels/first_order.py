@@ -120,12 +120,23 @@ def geometry(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, 
             DFq[l, i] += x[i] + y[i]
 
 
+@njit(cache=True, inline="always")
+def derivative_array(parents, N, n):
+    """``(N, n, 3n)`` for ∂τ: uninitialized on a chain (every pair of joints is written), zeros
+    on a tree (pairs on different branches are not; zero-filling cost a few percent of the
+    first-derivative kernel)."""
+    for k in range(n):
+        if parents[k] != k - 1:
+            return np.zeros((N, n, 3 * n))
+    return np.empty((N, n, 3 * n))
+
+
 @njit(cache=True)
 def first_order_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a):
     """τ ``(N, n)`` and ∂τ/∂(q, q̇, q̈) ``(N, n, 3n)``, ``[s, i, j] = ∂τ_i/∂p_j``, p = (q, q̇, q̈)."""
     N, n = q.shape
     tau = np.empty((N, n))
-    d = np.zeros((N, n, 3 * n))
+    d = derivative_array(parents, N, n)
     ws = workspace(n)
     v6 = ws[2]
     S, F, dVdq, dAdq, DFq, DFv, DFa, rowB = v6[0], v6[5], v6[7], v6[8], v6[9], v6[10], v6[11], v6[12]

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from ._core import dot6, force_cross, inertia_apply, motion_cross, noalloc, variation
-from .first_order import geometry, workspace
+from .first_order import derivative_array, geometry, workspace
 from .reverse import psi_sums
 
 
@@ -124,7 +124,7 @@ def contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armat
 def first_and_contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam):
     """∂τ/∂(q, q̇, q̈) ``(N, n, 3n)`` and the contraction blocks in one pass over the samples."""
     N, n = q.shape
-    d = np.zeros((N, n, 3 * n))
+    d = derivative_array(parents, N, n)
     qq, vv, qv, aq = np.empty((N, n, n)), np.empty((N, n, n)), np.empty((N, n, n)), np.empty((N, n, n))
     ws, lws = workspace(n), lam_workspace(n)
     v6 = ws[2]
