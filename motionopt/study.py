@@ -11,7 +11,7 @@ from .problem import MotionProblem
 from .solvers import SolveResult, solve
 from .spec import PAPER_METHODS, STUDY_MAX_ITER, SolverOptions
 
-__all__ = ["compare", "describe_minimum", "format_table", "joint_units"]
+__all__ = ["compare", "describe_minimum", "format_table", "joint_units", "warm_up"]
 
 
 def compare(
@@ -39,10 +39,12 @@ def compare(
 
     The problem holds no solve state, so every run counts its own evaluations. A run that
     is interrupted (Ctrl-C) ends the comparison; the results so far are returned, the last
-    one marked ``interrupted``.
+    one marked ``interrupted``. The kernels are warmed up first (:func:`warm_up`), outside
+    every run's time and evaluation counts.
     """
     options = (options or SolverOptions()).replace(stop="absolute", line_search=line_search)
     options = options.replace(tol=tol, stop="absolute")
+    warm_up(problem)
     results: dict[str, SolveResult] = {}
     for method in methods:
         cap = (max_iter or {}).get(method)
@@ -54,6 +56,17 @@ def compare(
         if res.interrupted:
             break
     return results
+
+
+def warm_up(problem: MotionProblem) -> None:
+    """Pay the one-off costs of a first solve before any run is timed: evaluate J, ∇J and the
+    Hessian once at the initial guess (the compiled kernels load from their cache on first call)
+    and import scipy.optimize (the line searches import it on first use); about 0.2 s each on
+    the lifting problem. The evaluation counts are per run, so this one is in none of them."""
+    import scipy.optimize  # noqa: F401
+
+    e = problem.evaluate(problem.initial_guess())
+    e.cost, e.gradient, e.hessian  # noqa: B018 - computed for their side effect
 
 
 def describe_minimum(result: SolveResult) -> str:

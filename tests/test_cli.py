@@ -137,6 +137,18 @@ def test_compare_writes_table_and_figures(tmp_path):
         assert load_result(out / f"{m}.json").method == m
 
 
+def test_compare_log_ends_each_method_before_the_next_header(tmp_path):
+    """bfgs takes 79 iterations in well under a second, so its last line is held back by the
+    one-line-a-second rule: it is printed when bfgs ends, before newton's header, not after."""
+    proc = run("compare", LIFT, "--methods", "bfgs", "newton", "--out-dir", tmp_path / "c")
+    log = proc.stdout.split("\n\n")[0].splitlines()
+    header = next(k for k, line in enumerate(log) if line.split()[:2] == ["newton", "iter"])
+    bfgs = [k for k, line in enumerate(log) if line.split()[:1] == ["bfgs"]]
+    assert max(bfgs) < header, "\n".join(log)
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| bfgs")]
+    assert log[header - 1].split()[1] == rows[0].split("|")[2].strip()  # bfgs' last iteration, logged
+
+
 def test_check_passes_on_two_link():
     if not (ROOT / "motionopt" / "check.py").exists():
         pytest.fail("motionopt/check.py is missing (it is being written concurrently); `motionopt check` cannot run")

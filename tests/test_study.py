@@ -150,3 +150,54 @@ def test_table_of_a_limited_problem_heads_its_residual_column_kkt(tmp_path):
     assert format_table({"newton": solve(lift(), "newton")}).splitlines()[0].split("|")[4].strip() == "‖g‖"
     limited.save(tmp_path / "r.json")
     assert load_result(tmp_path / "r.json").residual_name == "KKT residual"  # a loaded result knows it too
+
+
+def test_compare_warms_the_kernels_up_at_the_initial_guess_before_the_first_run(monkeypatch):
+    """J, ∇J and the Hessian are evaluated once at the linear guess before any method starts (so the
+    first method's time holds no one-off kernel loading); the runs' counts are those of solve() alone
+    (test_every_method_runs_from_the_same_guess_with_the_same_options)."""
+    problem = lift()
+    before: list = []
+    started = []
+    evaluate = problem.evaluate
+
+    def spy(x):
+        e = evaluate(x)
+        if not started:
+            before.append(e)
+        return e
+
+    def solve_spy(*args, **kwargs):
+        started.append(True)
+        return solve(*args, **kwargs)
+
+    problem.evaluate = spy
+    monkeypatch.setattr("motionopt.study.solve", solve_spy)
+    compare(problem, ["newton"])
+    assert started
+    x0 = problem.initial_guess()
+    warm = [e for e in before if np.array_equal(e.x, x0) and {"cost", "gradient", "hessian"} <= set(vars(e))]
+    assert warm, [sorted(vars(e)) for e in before]
+
+
+def test_compare_imports_the_line_searches_scipy_before_the_first_run():
+    """In a fresh process (the command line's case), scipy.optimize, which the line searches import
+    on first use, is imported before the first method's run starts."""
+    import subprocess
+    import sys
+
+    from helpers import LIFT
+
+    code = (
+        "import sys\n"
+        "import motionopt.study as s\n"
+        "from motionopt.problem_file import problem_from_dict, read_problem_file\n"
+        "seen = []\n"
+        "solve = s.solve\n"
+        "s.solve = lambda *a, **k: seen.append('scipy.optimize' in sys.modules) or solve(*a, **k)\n"
+        f"s.compare(problem_from_dict(read_problem_file({str(LIFT)!r})), ['newton'])\n"
+        "print(seen)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[True]", proc.stdout

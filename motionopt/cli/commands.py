@@ -88,6 +88,7 @@ def compare_command(args) -> int:
     def callback(method, info):
         if info["iteration"] == 0:
             if method != methods[0]:
+                progress[methods[methods.index(method) - 1]].flush()  # its last line, before the next header
                 bar.update(1, note=f"{method} started")
             progress[method].header()
         progress[method](info)
