@@ -82,6 +82,18 @@ def test_optimize_writes_result_and_plot(optimized):
         assert z["q"].shape == (z["t"].size, 2)
 
 
+def test_optimize_without_output_says_it_wrote_no_file(tmp_path):
+    proc = run("optimize", LIFT, "--plot", tmp_path / "r.png")
+    lines = proc.stdout.splitlines()
+    summary = next(k for k, line in enumerate(lines) if line.startswith("trust-region: "))
+    assert lines[summary + 2] == "no result file written (use -o RESULT.json)", proc.stdout
+    assert lines[-1] == f"wrote {tmp_path / 'r.png'}"
+    quiet = run("optimize", LIFT, "--quiet")
+    assert "no result file" not in quiet.stdout + quiet.stderr
+    written = run("optimize", LIFT, "-o", tmp_path / "r.json")
+    assert "no result file" not in written.stdout and f"wrote {tmp_path / 'r.json'} and " in written.stdout
+
+
 def test_optimize_not_converged_exits_1():
     proc = run(
         "optimize",
@@ -311,7 +323,7 @@ def test_limit_note_when_the_motion_leaves_a_position_limit(tmp_path):
     the summary says so, with the joint and the excursion measured on the motion."""
     out = tmp_path / "t.json"
     proc = run("optimize", "robots/talos_arm_reach.toml", "--no-limits", "--quiet", "-o", out)  # the paper's problem
-    m = re.search(r"note: the motion leaves the position limits of joint '(\w+)' by ([0-9.eE+-]+)", proc.stdout)
+    m = re.search(r"note: the motion leaves the position limits of joint '(\w+)' by ([0-9.eE+-]+) rad ", proc.stdout)
     assert m, proc.stdout
     assert m.group(1) == "gripper_left_joint"
     res = load_result(out)
@@ -322,6 +334,24 @@ def test_limit_note_when_the_motion_leaves_a_position_limit(tmp_path):
     assert 2.5 < excess < 3.1  # README: about 2.8 rad
     # the note's figure is the excursion to its 3 printed digits (it samples the motion less densely)
     assert float(m.group(2)) == pytest.approx(excess, rel=5e-3)
+
+
+def test_limit_note_gives_a_prismatic_joints_excursion_in_metres(tmp_path):
+    from motionopt import solve
+    from motionopt.cli.outputs import summary
+    from motionopt.problem_file import problem_from_dict
+
+    (tmp_path / "slider.urdf").write_text(SLIDER_URDF, encoding="utf-8")
+    problem = problem_from_dict(
+        {"robot": str(tmp_path / "slider.urdf"), "q0": [0.0, 0.0], "qf": [1.0, 0.0], "tf": 1.0, "control_points": 6,
+         "limits": False}
+    )  # fmt: skip
+    P = problem.control_points(problem.initial_guess())
+    P[1:-1, 0] = 3.5  # the slide's middle control points 1.5 m past its upper limit (2 m)
+    result = solve(problem, x0=problem.x_from_control_points(P), max_iter=0)
+    excess, joint = problem.limit_violation(result.x)
+    assert joint == "slide" and excess > 0.5
+    assert f"leaves the position limits of joint 'slide' by {excess:.3g} m (" in summary(result)
 
 
 def test_no_limit_note_when_the_motion_stays_inside(optimized):

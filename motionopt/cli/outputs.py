@@ -94,8 +94,10 @@ def summary(result) -> str:
         return text + "\n" + "\n".join(lines)
     excess, joint = result.problem.limit_violation(result.x)
     if excess > 0:
+        robot = result.problem.robot
+        unit = "rad" if robot.revolute[robot.joint_names.index(joint)] else "m"
         text += (
-            f"\n  note: the motion leaves the position limits of joint {joint!r} by {excess:.3g} "
+            f"\n  note: the motion leaves the position limits of joint {joint!r} by {excess:.3g} {unit} "
             "(limits are enforced at q0 and qf only: this problem has limits = false / --no-limits)"
         )
     return text
@@ -111,8 +113,8 @@ def write_outputs(result, out, plot, html, view, quiet, progress) -> None:
             json_path, npz = save_result(result, out)
         progress.flush()
         print(summary(result), file=sys.stdout if result.success else sys.stderr)
-        if out is not None and not quiet:
-            print(f"wrote {json_path} and {npz}")
+        if not quiet:
+            print(f"wrote {json_path} and {npz}" if out is not None else "no result file written (use -o RESULT.json)")
     if result.interrupted:
         return
     if plot is not None:
