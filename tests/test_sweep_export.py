@@ -78,7 +78,7 @@ def test_limit_use_against_a_dense_sample():
     effort = np.abs(traj.tau) / r.effort_limit
     velocity = np.abs(traj.v) / r.velocity_limit
     position = np.abs(traj.q - (r.upper + r.lower) / 2) / ((r.upper - r.lower) / 2)
-    for kind, dense in (("effort", effort), ("velocity", velocity), ("position", position)):
+    for kind, dense in (("torque", effort), ("velocity", velocity), ("position", position)):
         j = int(np.argmax(dense.max(axis=0)))
         assert use[kind][1] == r.joint_names[j]
         assert use[kind][0] == pytest.approx(dense.max(), rel=1e-3)  # 400 samples against 20001
@@ -88,15 +88,58 @@ def test_sweep_command_writes_table_csv_plot(tmp_path):
     out = tmp_path / "sw"
     r = run_motionopt("sweep", LIFT, "--tf", "0.8:1.2:3", "-o", out, "--quiet")
     assert r.returncode == 0, r.stderr
-    assert r.stdout.count("| converged |") == 3 and "max effort use" in r.stdout
+    assert r.stdout.count("| converged |") == 3 and "max torque use [%] (joint)" in r.stdout
+    assert "effort" not in r.stdout
     for name in ("sweep.md", "sweep.csv", "sweep.png"):
         assert (out / name).stat().st_size > 0
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 4 and rows[0].startswith("tf,J,iterations,start,status")
     saved = motionopt.load_result(out / rows[2].split(",")[-1])
     assert saved.problem.tf == 1.0
+    # the limit use in %, as the summaries give it: the CSV's against the model's limits on a dense sample
+    import csv
+
+    header = next(csv.reader(rows[:1]))
+    assert header[5:11] == ["max position use [%]", "max velocity use [%]", "max torque use [%]",
+                            "max position use joint", "max velocity use joint", "max torque use joint"]  # fmt: skip
+    row = dict(zip(header, next(csv.reader(rows[2:3]))))
+    traj = saved.sample(np.linspace(0.0, 1.0, 20001))
+    torque = 100 * np.abs(traj.tau) / saved.problem.robot.effort_limit
+    assert float(row["max torque use [%]"]) == pytest.approx(torque.max(), rel=1e-3)
+    table = next(ln for ln in r.stdout.splitlines() if ln.startswith("| 1 |"))
+    assert f"| {float(row['max torque use [%]']):.4g} % ({row['max torque use joint']}) |" in table
     bad = run_motionopt("sweep", LIFT, "--tf", "0.5:3", "-o", out)
     assert bad.returncode == 2 and bad.stderr.startswith("motionopt: error: --tf expects START:STOP:COUNT")
+
+
+def test_sweep_grid_values_carry_no_float_noise(tmp_path):
+    """np.linspace(0.8, 1.6, 3)[1] is 1.2000000000000002: the grid is rounded where it is made,
+    so neither the CSV, the table nor the point files show the noise."""
+    from motionopt.batch.sweep import parse_range
+
+    assert np.linspace(0.8, 1.6, 3)[1] != 1.2  # the noise this guards against
+    assert parse_range("0.8:1.6:3", "tf") == [0.8, 1.2, 1.6]
+    assert parse_range("0.5:3.0:4", "tf")[1] == pytest.approx(0.5 + 2.5 / 3, abs=1e-12)
+    out = tmp_path / "sw"
+    r = run_motionopt("sweep", LIFT, "--tf", "0.8:1.6:3", "-o", out, "--quiet", "--max-iter", "1")
+    assert r.returncode in (0, 1), r.stderr
+    rows = (out / "sweep.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[0] for row in rows] == ["0.8", "1.2", "1.6"]
+    assert [ln.split("|")[1].strip() for ln in r.stdout.splitlines() if ln.startswith("| 1")] == ["1.2", "1.6"]
+    assert sorted(f.name for f in (out / "points").glob("*.json")) == [
+        "000_tf_0.8.json", "001_tf_1.2.json", "002_tf_1.6.json"]  # fmt: skip
+    assert "1.2000000000000002" not in (out / "sweep.csv").read_text() + (out / "sweep.md").read_text()
+
+
+def test_sweep_tol_help_states_the_default_rule_it_uses(tmp_path):
+    """Without --tol and without a tolerance in the file, a sweep stops by the relative rule, as its help says."""
+    from motionopt import spec
+
+    points = sweep(_table(), "tf", [1.0])
+    options = points[0].result.options
+    assert options.stop == "relative" and options.rtol == spec.RTOL
+    text = " ".join(run_motionopt("sweep", "--help").stdout.split())
+    assert f"else the relative rule |grad J| <= {spec.RTOL:g}*|J|" in text and "1e-2" not in text
 
 
 def test_export_csv_samples_every_joint(tmp_path):

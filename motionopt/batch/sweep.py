@@ -2,8 +2,9 @@
 effort–duration curve), by continuation — each point starts from its neighbour's solution.
 
 For every point the sweep also reports the largest use of each limit over the motion:
-position (|q − centre| / half-range, 1 at a bound), velocity (|q̇| / limit) and effort
-(|τ| / limit), each with the joint where it peaks; values above 1 exceed the limit.
+position (|q − centre| / half-range, 1 at a bound), velocity (|q̇| / limit) and torque
+(|τ| / limit), each with the joint where it peaks; values above 1 exceed the limit (the
+table and the CSV give them in %, as the summaries do).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from ..spec import INITIAL, LIMIT_CHECK_SAMPLES
 
 __all__ = ["LIMIT_KINDS", "SweepPoint", "model_limit_use", "parse_range", "sweep"]
 
-LIMIT_KINDS = ("position", "velocity", "effort")
+LIMIT_KINDS = ("position", "velocity", "torque")  # of feasibility.limit_use; the URDF calls torque "effort"
 
 
 @dataclass
@@ -38,14 +39,15 @@ class SweepPoint:
 
 
 def parse_range(text: str, name: str) -> list[float]:
-    """``"A:B:N"`` → N evenly spaced values from A to B; ``"a,b,c"`` → those values."""
+    """``"A:B:N"`` → N evenly spaced values from A to B (rounded to 12 decimals, so that 1.24 is
+    not 1.2400000000000002 in the table, the CSV and the file names); ``"a,b,c"`` → those values."""
     try:
         if ":" in text:
             a, b, n = text.split(":")
             count = int(n)
             if count < 1:
                 raise ValueError
-            return np.linspace(float(a), float(b), count).tolist()
+            return [round(v, 12) for v in np.linspace(float(a), float(b), count).tolist()]
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise MotionoptError(f"--{name} expects START:STOP:COUNT (e.g. 0.5:3.0:11) or a,b,c; got {text!r}") from None
@@ -58,14 +60,14 @@ def model_limit_use(problem, x: np.ndarray) -> dict[str, tuple[float, str]]:
 
     :func:`motionopt.feasibility.limit_use` with the model's limits (:meth:`Limits.from_model
     <motionopt.limits.Limits.from_model>`), on its grid of every knot span with at least
-    :data:`~motionopt.spec.LIMIT_CHECK_SAMPLES` times in all; "effort" is its "torque".
+    :data:`~motionopt.spec.LIMIT_CHECK_SAMPLES` times in all.
     """
     spans = problem.m - problem.degree
     per_span = max(DENSE_PER_SPAN, -(-LIMIT_CHECK_SAMPLES // spans))
     use = limit_use(problem, x, Limits.from_model(problem.robot), per_span)
     out: dict[str, tuple[float, str]] = {}
     for kind in LIMIT_KINDS:
-        u = use["torque" if kind == "effort" else kind]
+        u = use[kind]
         out[kind] = (0.0, problem.robot.joint_names[0]) if u.joint is None else (u.worst, u.joint)
     return out
 
@@ -127,9 +129,9 @@ def sweep(
 
 
 def format_sweep(field: str, points: list[SweepPoint], unit: str = "") -> str:
-    """A Markdown table: value, J, iterations, status and the largest use of each limit."""
+    """A Markdown table: value, J, iterations, status and the largest use of each limit [%]."""
     head = f"| {field}{f' [{unit}]' if unit else ''} | J | iterations | start | status | " + " | ".join(
-        f"max {k} use (joint)" for k in LIMIT_KINDS
+        f"max {k} use [%] (joint)" for k in LIMIT_KINDS
     ) + " |"
     lines = [head, "|" + "---|" * (5 + len(LIMIT_KINDS))]
     for p in points:
@@ -138,7 +140,7 @@ def format_sweep(field: str, points: list[SweepPoint], unit: str = "") -> str:
             continue
         r = p.result
         status = "converged" if r.success else f"not converged ({r.message})"
-        uses = " | ".join(f"{p.limits[k][0]:.3g} ({p.limits[k][1]})" for k in LIMIT_KINDS)
+        uses = " | ".join(f"{100 * p.limits[k][0]:.4g} % ({p.limits[k][1]})" for k in LIMIT_KINDS)
         lines.append(f"| {p.value:g} | {r.fun:.6g} | {r.nit} | {p.start} | {status} | {uses} |")
     return "\n".join(lines)
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..batch.warm import WARM_STARTS
 from ..exceptions import MotionoptError
-from ..spec import BATCH_WARM_START, EXPORT_RATE, METHODS, SWEEP_OUT_DIR
+from ..spec import BATCH_WARM_START, EXPORT_RATE, METHODS, RTOL, SWEEP_OUT_DIR
 from .exits import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
 
 
@@ -101,8 +101,8 @@ def _sweep(args) -> int:
     (out / "points").mkdir(exist_ok=True)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow([field, "J", "iterations", "start", "status", *(f"{k}_use" for k in LIMIT_KINDS),
-                *(f"{k}_joint" for k in LIMIT_KINDS), "result"])  # fmt: skip
+    w.writerow([field, "J", "iterations", "start", "status", *(f"max {k} use [%]" for k in LIMIT_KINDS),
+                *(f"max {k} use joint" for k in LIMIT_KINDS), "result"])  # fmt: skip
     for k, p in enumerate(points):
         name = ""
         if p.result is not None:
@@ -110,7 +110,7 @@ def _sweep(args) -> int:
             p.result.save(out / name)
         w.writerow([repr(p.value), repr(p.result.fun) if p.result else "nan", p.result.nit if p.result else 0, p.start,
                     ("converged" if p.result.success else "not_converged") if p.result else f"failed: {p.error}",
-                    *(repr(p.limits[k][0]) if p.limits else "nan" for k in LIMIT_KINDS),
+                    *(repr(round(100 * p.limits[k][0], 9)) if p.limits else "nan" for k in LIMIT_KINDS),
                     *(p.limits[k][1] if p.limits else "" for k in LIMIT_KINDS), name])  # fmt: skip
     atomic_write_text(out / "sweep.csv", buf.getvalue())
     atomic_write_text(out / "sweep.md", text + "\n")
@@ -170,7 +170,8 @@ def add_commands(sub) -> None:
     p.add_argument("--tf", metavar="START:STOP:COUNT", help="durations [s], e.g. 0.5:3.0:11, or a,b,c")
     p.add_argument("--vary", metavar="FIELD=START:STOP:COUNT", help="another scalar field of the problem")
     p.add_argument("--method", choices=METHODS, help="default: the file's")
-    p.add_argument("--tol", type=float, help="stop when |grad J| < tol (default: the file's, else 1e-2)")
+    p.add_argument("--tol", type=float, help="absolute rule's tolerance: stop when |grad J| < tol (default: the "
+                   f"file's [solver] rule, else the relative rule |grad J| <= {RTOL:g}*|J|)")  # fmt: skip
     p.add_argument("--max-iter", type=int, help="iteration cap per point")
     p.add_argument("--also-linear", action="store_true",
                    help="also solve each point from the linear guess and keep the lower J (2x the work)")
