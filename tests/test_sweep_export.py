@@ -196,7 +196,20 @@ def test_export_command_errors_are_one_line(tmp_path):
     r = run_motionopt("export", tmp_path / "missing.json", "--csv", tmp_path / "o.csv")
     assert r.returncode == 2 and r.stderr.startswith("motionopt: error: result file not found")
     r = run_motionopt("export", tmp_path / "missing.json")
-    assert r.returncode == 2 and "--csv" in r.stderr
+    assert r.returncode == 2 and r.stderr.startswith("motionopt: error: the following arguments are required: --csv")
+    usage = " ".join(run_motionopt("export", "--help").stdout.split("\n\n")[0].split())
+    assert " --csv OUT.csv " in usage and "[--csv OUT.csv]" not in usage, usage  # required, as the usage says
+
+
+def test_every_quiet_option_says_what_it_does():
+    import argparse
+
+    from motionopt.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    quiet = {name: a for name, p in sub.choices.items() for a in p._actions if "--quiet" in a.option_strings}
+    assert {"optimize", "compare", "batch", "sweep", "export"} <= set(quiet)
+    assert all(a.help for a in quiet.values()), [name for name, a in quiet.items() if not a.help]
 
 
 def test_plain_progress_every_ten_percent():

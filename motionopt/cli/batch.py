@@ -124,8 +124,6 @@ def _export(args) -> int:
     from ..batch.export import export_csv
     from ..results import load_result
 
-    if not args.csv:
-        raise MotionoptError("give --csv OUT.csv (where to write the samples)")
     target = Path(args.csv)
     if target.suffix.lower() != ".csv":
         raise MotionoptError(f"--csv {args.csv!r} must end in .csv")
@@ -186,8 +184,8 @@ def add_commands(sub) -> None:
         "(locked joints as constants, in the robot's joint order) with a header of names and units.",
     )
     p.add_argument("result", help="result file (JSON)")
-    p.add_argument("--csv", metavar="OUT.csv", help="the CSV to write")
+    p.add_argument("--csv", metavar="OUT.csv", required=True, help="the CSV to write")
     p.add_argument("--rate", type=float, default=EXPORT_RATE, help=f"samples per second (default {EXPORT_RATE:g})")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="print nothing (errors still go to stderr)")
     p.set_defaults(func=_export)
 
