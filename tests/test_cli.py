@@ -176,6 +176,24 @@ def test_robots_lists_problems_and_example_robots():
     assert "two_link_lift.toml" in proc.stdout
     assert "talos_arm_reach.toml" in proc.stdout
     assert re.search(r"\bur5\b", proc.stdout)
+    # each shipped file with the whole first sentence of its leading comment (wrapped, not cut off)
+    entries: dict[str, str] = {}
+    for line in proc.stdout.split("\n\n")[0].splitlines()[1:]:
+        if line.startswith("  ") and not line.startswith("   "):
+            name, _, text = line.strip().partition(" ")
+            entries[name] = text.strip()
+        else:
+            entries[name] += " " + line.strip()
+    assert entries["talos_arm_reach.toml"] == (
+        'A 7-dof example: the TALOS left arm (example-robot-data "talos_arm") from its neutral configuration to '
+        "neutral + 0.5 * (1, 1, -1, 1, 1, 1, -1) rad, which stays inside its joint limits, rest to rest in 1.5 s."
+    )
+    assert entries["two_link_planar.urdf"] == (
+        "Two-link planar arm of the lifting study: revolute joints about the world y axis, gravity along -z, "
+        "so q1 = +pi/2 hangs straight down."
+    )
+    assert set(entries) == {p.name for p in (ROOT / "robots").iterdir() if p.suffix in (".toml", ".urdf")}
+    assert all(text.endswith(".") for text in entries.values()), entries
 
 
 @pytest.mark.parametrize("sub", [None, "optimize", "compare", "check", "replay", "robots"])

@@ -3,6 +3,8 @@ bad input raises :class:`~motionopt.exceptions.MotionoptError` (exit 2 in :func:
 
 from __future__ import annotations
 
+import re
+import textwrap
 import time
 from pathlib import Path
 
@@ -18,6 +20,7 @@ from .progress import Progress
 __all__ = ["check_command", "compare_command", "optimize", "replay_command", "robots_command"]
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent.parent / "robots"
+ROBOTS_WIDTH = 100  # characters of a line of `motionopt robots`: descriptions wrap, whole sentences
 
 
 def optimize(args) -> int:
@@ -158,20 +161,31 @@ def replay_command(args) -> int:
     return EXIT_OK
 
 
+def first_sentence(text: str) -> str:
+    """The first sentence of a file's leading comment (``#`` lines of a TOML file, or the first
+    ``<!-- ... -->`` of a URDF), on one line; ``""`` if the file starts with none."""
+    lines = text.splitlines()
+    comment: list[str] = []
+    if text.lstrip().startswith("<"):
+        m = re.search(r"<!--(.*?)-->", text, flags=re.S)
+        comment = m.group(1).split() if m else []
+    else:
+        for ln in lines:
+            if not ln.startswith("#"):
+                break
+            comment += ln.lstrip("#").split()
+    joined = " ".join(comment)
+    end = re.search(r"[.!?](\s|$)", joined)
+    return joined[: end.start() + 1] if end else joined
+
+
 def robots_command(args) -> int:
     from ..robot import example_robot_names
 
     print("shipped problems and robots (" + str(ROBOTS_DIR) + "):")
     for p in sorted(ROBOTS_DIR.glob("*.toml")) + sorted(ROBOTS_DIR.glob("*.urdf")):
-        first = next(
-            (
-                ln.strip().lstrip("#").removeprefix("<!--").strip()
-                for ln in p.read_text().splitlines()
-                if ln.startswith("#") or ln.strip().startswith("<!--")
-            ),
-            "",
-        )
-        print(f"  {p.name:28s} {first}")
+        print(textwrap.fill(first_sentence(p.read_text(encoding="utf-8")), width=ROBOTS_WIDTH,
+                            initial_indent=f"  {p.name:28s} ", subsequent_indent=" " * 31))  # fmt: skip
     print("\nexample-robot-data names (fixed-base arms load directly; legged robots need --fixed-base):")
     names = example_robot_names()
     for i in range(0, len(names), 6):
