@@ -101,6 +101,25 @@ def test_cli_bad_batch_is_one_line_exit_2_nothing_written(tmp_path):
 
 
 # ----------------------------------------------------------------------------- real runs
+def test_an_infeasible_problem_lists_no_seed_and_its_progress_says_why(tmp_path):
+    """The lifting arm (velocity limit 100 rad/s) cannot travel π/2 rad in 0.01 s: that problem is
+    recorded as failed without running, so it lists no warm-start seed (the first problem, which
+    the plan names, was never used) and its progress line names the failure, not J = nan."""
+    base = (ROOT / LIFT).read_text(encoding="utf-8").replace("limits = false", "limits = true")
+    urdf = ROOT / "robots" / "two_link_planar.urdf"
+    (tmp_path / "base.toml").write_text(base.replace('"two_link_planar.urdf"', f'"{urdf}"'), encoding="utf-8")
+    batch = tmp_path / "batch.toml"
+    batch.write_text('problem = "base.toml"\n[[problems]]\ntf = 1.0\n[[problems]]\ntf = 0.01\n', encoding="utf-8")
+    r = run_motionopt("batch", batch, "-o", tmp_path / "out", "--workers", "1")
+    assert r.returncode == 1, r.stderr
+    index = read_index(tmp_path / "out")
+    assert list(index["status"]) == ["converged", "failed"] and index["iterations"][1] == 0
+    assert index["message"][1].startswith("infeasible:")
+    assert list(index["warm_start"]) == ["", ""]
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("batch: 2/2 (100%)") and last.endswith(", failed: infeasible") and "nan" not in r.stderr
+
+
 def _popen(batch: Path, out: Path, *extra: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONIOENCODING="utf-8", OPENBLAS_NUM_THREADS="1")
     return subprocess.Popen(

@@ -129,7 +129,8 @@ def run_batch(
     def rows() -> list[dict[str, Any]]:
         out = []
         for i in sorted(records):
-            seed = seeds[i] if seeds is not None else None
+            ran = records[i]["status"] != 5  # a failed problem never ran: it had no seed
+            seed = seeds[i] if seeds is not None and ran else None
             while seed is not None and seed in records and records[seed]["status"] == 5:
                 seed = seeds[seed]
             out.append({"id": items[i].id, "inputs": items[i].inputs, **records[i],
@@ -150,7 +151,7 @@ def run_batch(
             records[out.index] = {"J": result.fun, "status": int(result.status), "iterations": int(result.nit),
                                   "time": float(result.time), "message": result.message}  # fmt: skip
             counts["solved"] += 1
-        progress.update(1, note=f"J = {records[out.index]['J']:.4g}")
+        progress.update(1, note=_note(records[out.index]))
         if time.perf_counter() - last_index[0] > INDEX_EVERY:
             write_index(outdir, batch.columns, rows())
             last_index[0] = time.perf_counter()
@@ -182,6 +183,15 @@ def run_batch(
         mean_it = sum(converged) / len(converged) if converged else float("nan")
     return BatchReport(len(items), skipped, counts["solved"], counts["failed"], interrupted, mean_it,
                        time.perf_counter() - t0)  # fmt: skip
+
+
+def _note(record: dict[str, Any]) -> str:
+    """The progress note of a finished problem: its J, or that it failed and the first clause of
+    why (``failed: infeasible``), never ``J = nan``."""
+    if record["status"] != 5:
+        return f"J = {record['J']:.4g}"
+    head = record["message"].split(":", 1)[0].strip()
+    return f"failed: {head}" if 0 < len(head) <= 40 else "failed"
 
 
 def _robot_of(batch: Batch):
