@@ -55,7 +55,10 @@ def summary_lines(result) -> list[str]:
         if u["joint"] is None:
             lines.append(f"  {kind}: no limits")
             continue
-        text = f"  {kind}: largest use {u['percent']:.4g} % of the limit ({u['joint']}, t = {u['time']:.3g} s)"
+        end = ""
+        if kind == "position" and u["time"] in (0.0, float(result.problem.tf)):  # set by q0 / qf, not the motion
+            end = ": q0 itself" if u["time"] == 0.0 else ": qf itself"
+        text = f"  {kind}: largest use {u['percent']:.4g} % of the limit ({u['joint']}, t = {u['time']:.3g} s{end})"
         if kind in active:
             text += f"; binding: {', '.join(dict.fromkeys(active[kind]))}"
         if none:

@@ -36,7 +36,17 @@ from .exceptions import MotionoptError, did_you_mean
 from .spec_tables import _limits_option as freeze
 from .spec_tables import _thaw
 
-__all__ = ["HUGE", "KINDS", "UNITS", "Limits", "check_locked", "endpoint_limits", "freeze", "problem_limits"]
+__all__ = [
+    "HUGE",
+    "KINDS",
+    "OUTSIDE_HINT",
+    "UNITS",
+    "Limits",
+    "check_locked",
+    "endpoint_limits",
+    "freeze",
+    "problem_limits",
+]
 
 KINDS = ("position", "velocity", "acceleration", "torque")
 UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "torque": "N·m"}
@@ -251,15 +261,17 @@ class Limits:
         """Whether any joint has any limit."""
         return any(self.limited(k).any() for k in KINDS)
 
-    def check_configuration(self, name: str, q: np.ndarray, tol: float = 1e-12) -> None:
-        """Raise :class:`MotionoptError` if configuration ``q (nv,)`` is outside the position limits."""
+    def check_configuration(self, name: str, q: np.ndarray, tol: float = 1e-12, units=None) -> None:
+        """Raise :class:`MotionoptError` if configuration ``q (nv,)`` is outside the position
+        limits; ``units``: per joint, "rad" or "m" for the message (default "rad")."""
         q = np.asarray(q, dtype=float)
         bad = np.flatnonzero((q < self.lower - tol) | (q > self.upper + tol))
         if bad.size:
             j = int(bad[0])
+            unit = "rad" if units is None else units[j]
             raise MotionoptError(
                 f"{name}[{j}] = {q[j]:.6g} is outside the position limits [{self.lower[j]:.6g}, {self.upper[j]:.6g}] "
-                f"rad of joint {self.joint_names[j]!r}"
+                f"{unit} of joint {self.joint_names[j]!r}"
             )
 
     def __eq__(self, other: object) -> bool:
@@ -296,25 +308,33 @@ def problem_limits(robot, option: Any, *, where: str = "limits") -> Limits | Non
     raise MotionoptError(f'{where} must be "model", None, a motionopt.Limits or a [limits] table, got {option!r}')
 
 
-def endpoint_limits(limits: Limits | None, q0: np.ndarray, qf: np.ndarray, allow_outside: bool) -> Limits | None:
+OUTSIDE_HINT = (
+    "allow_outside_limits = true in a problem file, --allow-outside-limits or allow_outside_limits=True "
+    "accepts it and widens that joint's enforced position limits just enough to include it"
+)
+
+
+def endpoint_limits(
+    limits: Limits | None, q0: np.ndarray, qf: np.ndarray, allow_outside: bool, units=None
+) -> Limits | None:
     """Check q0 and qf against the position limits a problem enforces; with ``allow_outside``,
-    drop the position limits of the joints where they lie outside (they cannot hold there)."""
+    widen the position limits of the joints where they lie outside just enough to include
+    them (the motion still holds the widened range at every instant). ``units``: per joint,
+    "rad" or "m", for the message."""
     if limits is None:
         return None
     if not allow_outside:
         for name, q in (("q0", q0), ("qf", qf)):
             try:
-                limits.check_configuration(name, q)
+                limits.check_configuration(name, q, units=units)
             except MotionoptError as e:
-                raise MotionoptError(
-                    f"{e} (allow_outside_limits=True, or --allow-outside-limits, accepts it)"
-                ) from None
+                raise MotionoptError(f"{e} ({OUTSIDE_HINT})") from None
         return limits
-    out = (q0 < limits.lower) | (q0 > limits.upper) | (qf < limits.lower) | (qf > limits.upper)
-    if not out.any():
+    limited = np.isfinite(limits.lower) & np.isfinite(limits.upper)
+    lower = np.where(limited, np.minimum(limits.lower, np.minimum(q0, qf)), limits.lower)
+    upper = np.where(limited, np.maximum(limits.upper, np.maximum(q0, qf)), limits.upper)
+    if np.array_equal(lower, limits.lower) and np.array_equal(upper, limits.upper):
         return limits
-    lower, upper = limits.lower.copy(), limits.upper.copy()
-    lower[out], upper[out] = -np.inf, np.inf
     return Limits(limits.joint_names, lower, upper, limits.velocity, limits.acceleration, limits.torque)
 
 
@@ -325,5 +345,6 @@ def check_locked(robot) -> None:
         if abs(lo) < HUGE and abs(hi) < HUGE and lo < hi and not lo - 1e-12 <= float(value) <= hi + 1e-12:
             raise MotionoptError(
                 f"locked joint {name!r} = {float(value):.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
-                "(allow_outside_limits=True, or --allow-outside-limits, accepts it)"
+                "(allow_outside_limits = true in a problem file, --allow-outside-limits or allow_outside_limits=True "
+                "accepts it)"
             )

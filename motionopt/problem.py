@@ -21,7 +21,7 @@ from . import pickling
 from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
-from .limits import check_locked, endpoint_limits, freeze, problem_limits
+from .limits import OUTSIDE_HINT, check_locked, endpoint_limits, freeze, problem_limits
 from .robot import Robot, load_robot
 from .smoothing import Smoothing, optional_weights
 from .spec import (
@@ -142,6 +142,7 @@ class MotionProblem:
         self.robot = robot
         self.q0 = _vector("q0", q0, n)
         self.qf = _vector("qf", qf, n)
+        units = ["rad" if r else "m" for r in robot.revolute]
         if not allow_outside_limits:
             for name, q in (("q0", self.q0), ("qf", self.qf)):
                 bad = np.flatnonzero((q < robot.lower - 1e-12) | (q > robot.upper + 1e-12))
@@ -149,13 +150,12 @@ class MotionProblem:
                     j = bad[0]
                     raise MotionoptError(
                         f"{name}[{j}] = {q[j]:.6g} is outside the limits [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] "
-                        f"of joint {robot.joint_names[j]!r} (allow_outside_limits=True, or --allow-outside-limits, "
-                        "accepts it)"
+                        f"{units[j]} of joint {robot.joint_names[j]!r} ({OUTSIDE_HINT})"
                     )
         if not allow_outside_limits:
             check_locked(robot)
         self.limits_option = freeze(limits)
-        self.limits = endpoint_limits(problem_limits(robot, limits), self.q0, self.qf, allow_outside_limits)
+        self.limits = endpoint_limits(problem_limits(robot, limits), self.q0, self.qf, allow_outside_limits, units)
         try:
             tf = float(tf)
         except (TypeError, ValueError):
@@ -196,7 +196,7 @@ class MotionProblem:
         self._P_fixed[:fixed_each_end] = self.q0
         self._P_fixed[self.m - fixed_each_end :] = self.qf
         self._initial = self._initial_points(initial)
-        self.via = check_via(via, robot.joint_names, self.tf, self.limits)
+        self.via = check_via(via, robot.joint_names, self.tf, self.limits, units=units)
         self.velocity_weights = optional_weights("velocity_weights", velocity_weights, n, _vector)
         self.acceleration_weights = optional_weights("acceleration_weights", acceleration_weights, n, _vector)
         wv, wa = self.velocity_weights, self.acceleration_weights
@@ -330,31 +330,37 @@ class MotionProblem:
             robot = load_robot(source, lock=dict(spec.lock) or None, fixed_base=spec.fixed_base)
         prefix = f"{spec.source}: " if spec.source else ""
         checked = problem_limits(robot, spec.limits, where=f"{prefix}[limits]")
-        check_via(spec.via, robot.joint_names, float(spec.tf), checked, where=f"{prefix}via")
+        units = ["rad" if r else "m" for r in robot.revolute]
+        check_via(spec.via, robot.joint_names, float(spec.tf), checked, where=f"{prefix}via", units=units)
         initial = spec.initial
         if not isinstance(initial, str):
             try:
                 initial = np.array(initial, dtype=float)
             except (TypeError, ValueError):
                 raise MotionoptError('initial must be "linear" or a list of equal-length lists of numbers') from None
-        return cls(
-            robot,
-            robot.neutral() if spec.q0 == "neutral" else spec.q0,
-            robot.neutral() if spec.qf == "neutral" else spec.qf,
-            tf=spec.tf,
-            control_points=spec.control_points,
-            degree=spec.degree,
-            boundary=spec.boundary,
-            quadrature=spec.quadrature,
-            weights=spec.weights,
-            initial=initial,
-            allow_outside_limits=spec.allow_outside_limits,
-            hessian=spec.hessian,
-            limits=spec.limits,
-            via=spec.via,
-            velocity_weights=spec.velocity_weights,
-            acceleration_weights=spec.acceleration_weights,
-        )
+        try:
+            return cls(
+                robot,
+                robot.neutral() if spec.q0 == "neutral" else spec.q0,
+                robot.neutral() if spec.qf == "neutral" else spec.qf,
+                tf=spec.tf,
+                control_points=spec.control_points,
+                degree=spec.degree,
+                boundary=spec.boundary,
+                quadrature=spec.quadrature,
+                weights=spec.weights,
+                initial=initial,
+                allow_outside_limits=spec.allow_outside_limits,
+                hessian=spec.hessian,
+                limits=spec.limits,
+                via=spec.via,
+                velocity_weights=spec.velocity_weights,
+                acceleration_weights=spec.acceleration_weights,
+            )
+        except MotionoptError as exc:  # q0, qf or a via point outside the limits: name the file
+            if prefix and not str(exc).startswith(prefix):
+                raise MotionoptError(f"{prefix}{exc}") from None
+            raise
 
     def to_spec(self) -> ProblemSpec:
         """The spec that rebuilds this problem (:meth:`from_spec`), with numbers for q0 / qf."""

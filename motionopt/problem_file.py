@@ -99,7 +99,7 @@ def read_spec(path: str | os.PathLike, **overrides: Any) -> tuple[ProblemSpec, S
     table = read_problem_file(path)
     table.update({k: v for k, v in overrides.items() if v is not None})
     where = f"problem file {path}"
-    spec = ProblemSpec.from_dict(table, where=where, base_dir=str(Path(path).parent), source=str(path))
+    spec = ProblemSpec.from_dict(table, where=where, base_dir=str(Path(path).parent), source=where)
     return spec, SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")
 
 

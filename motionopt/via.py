@@ -57,9 +57,10 @@ def via_constraints(problem, via, joint_names) -> LinearConstraints:
     )
 
 
-def check_via(via, joint_names, tf: float, limits: Limits | None, where: str = "via") -> tuple:
+def check_via(via, joint_names, tf: float, limits: Limits | None, where: str = "via", units=None) -> tuple:
     """Check via points ``[(t, q), ...]`` (q: nv numbers with None/NaN for a free joint, or a
-    mapping joint name → value) and return them as ``((t, (q_0 | None, ...)), ...)``."""
+    mapping joint name → value) and return them as ``((t, (q_0 | None, ...)), ...)``;
+    ``units``: per joint, "rad" or "m", for the messages."""
     out = []
     names = list(joint_names)
     for e, entry in enumerate(via or ()):
@@ -98,7 +99,7 @@ def check_via(via, joint_names, tf: float, limits: Limits | None, where: str = "
             if limits is not None and not limits.lower[j] <= v <= limits.upper[j]:
                 raise MotionoptError(
                     f"{w}: q = {v:g} of joint {names[j]!r} is outside its position limits "
-                    f"[{limits.lower[j]:.6g}, {limits.upper[j]:.6g}]"
+                    f"[{limits.lower[j]:.6g}, {limits.upper[j]:.6g}] {'rad' if units is None else units[j]}"
                 )
         if all(v is None for v in qv):
             raise MotionoptError(f"{w}: q gives no joint")

@@ -29,6 +29,9 @@ def test_talos_file_is_solved_within_its_limits_and_reported(tmp_path):
     assert "converged within the limits" in text
     assert "velocity: largest use 100 % of the limit" in text and "binding:" in text
     assert "acceleration: no limits" in text
+    assert "interior point (newton Hessian): converged within the limits" in text
+    # q0 = neutral lies on arm_left_2_joint's lower limit: the largest position use is q0's own
+    assert "position: largest use 100 % of the limit (arm_left_2_joint, t = 0 s: q0 itself)" in text
     doc = json.loads(out.read_text())
     rep = doc["limits"]
     assert rep["use"]["position"]["joint"] == "arm_left_2_joint"
@@ -112,3 +115,22 @@ def test_infeasible_duration_is_one_line_before_solving(tmp_path):
     line = proc.stderr.strip()
     assert line.startswith("motionopt: error: infeasible:") and "elbow_joint" in line and "tf ≥" in line
     assert not out.exists() and "iter" not in proc.stdout
+
+
+@pytest.mark.parametrize(
+    "extra, fragments",
+    [
+        ('[limits]\nvelocity = { arm_lef_7_joint = 1.5 }\n', ["[limits]: velocity: unknown joint", "arm_left_7_joint"]),
+        ('[[via]]\nt = 0.7\nq = { arm_left_2_joint = 9.0 }\n', ["via[0]: q = 9 of joint", "[0, 2.87979] rad"]),
+        ('[limits]\nscale = 0.9\n', ["q0[0] = 0 is outside the position limits", "allow_outside_limits = true"]),
+    ],
+)
+def test_limit_errors_of_a_problem_file_name_the_file(tmp_path, extra, fragments):
+    f = tmp_path / "mine.toml"
+    f.write_text(TALOS.read_text().split("[solver]")[0] + extra)
+    proc = run("optimize", f, "-o", tmp_path / "r.json", expect=2)
+    line = proc.stderr.strip()
+    assert line.startswith(f"motionopt: error: problem file {f}: ") and "\n" not in line, line
+    for fragment in fragments:
+        assert fragment in line, line
+    assert not (tmp_path / "r.json").exists()

@@ -236,3 +236,23 @@ def test_duals_that_do_not_fit_the_rows_are_ignored():
     assert odd.nit == cold.nit
     again = motionopt.solve(p, x0=cold.x, duals=cold.multipliers)  # the solution itself, with its duals
     assert again.success and again.nit < cold.nit / 2 and again.fun == pytest.approx(cold.fun, abs=1e-9)
+
+
+def test_allow_outside_limits_widens_the_position_limits_just_enough():
+    """talos_arm_reach with every model limit scaled by 0.9: q0 = neutral sits on the model's lower
+    limit of arm_left_2_joint (0 rad), outside the scaled range. allow_outside_limits widens that
+    range to start at q0 and keeps the rest; the motion holds the widened range (dense check)."""
+    p0 = load_problem(ROOT / "robots" / "talos_arm_reach.toml")
+    with pytest.raises(MotionoptError, match=r"allow_outside_limits = true in a problem file"):
+        MotionProblem(p0.robot, p0.robot.neutral(), p0.qf, tf=1.5, limits={"scale": 0.9})
+    p = MotionProblem(p0.robot, p0.robot.neutral(), p0.qf, tf=1.5, limits={"scale": 0.9}, allow_outside_limits=True)
+    scaled = Limits.from_model(p0.robot, scale=0.9)
+    want_lo = np.where(np.isfinite(scaled.lower), np.minimum(scaled.lower, np.minimum(p.q0, p.qf)), scaled.lower)
+    want_hi = np.where(np.isfinite(scaled.upper), np.maximum(scaled.upper, np.maximum(p.q0, p.qf)), scaled.upper)
+    np.testing.assert_array_equal(p.limits.lower, want_lo)
+    np.testing.assert_array_equal(p.limits.upper, want_hi)
+    j = p.robot.joint_names.index("arm_left_2_joint")
+    assert p.limits.lower[j] == 0.0 and p.limits.upper[j] == scaled.upper[j]  # only the side q0 needs
+    res = motionopt.solve(p)
+    assert res.success, res.message
+    assert_within(p, res)

@@ -143,7 +143,7 @@ def case_qf_inf(d, env):
 def case_q0_outside_limits(d, env):
     text = VALID_FIELDS.replace("q0 = [1.5707963267948966, 0.0]", "q0 = [1.0, 4.0]")
     return optimize_file(
-        d, text, "q0[1] = 4 is outside the limits [-3.14159, 3.14159] of joint 'elbow'", "--allow-outside-limits"
+        d, text, "q0[1] = 4 is outside the limits [-3.14159, 3.14159] rad of joint 'elbow'", "--allow-outside-limits"
     )
 
 

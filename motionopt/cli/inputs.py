@@ -90,7 +90,7 @@ def problem_from_args(args):
         table["allow_outside_limits"] = True
     if getattr(args, "no_limits", False):
         table["limits"] = False
-    spec = ProblemSpec.from_dict(table, where=where)
+    spec = ProblemSpec.from_dict(table, where=where, source=None if where == "command line" else where)
     # the solver options are checked before anything is loaded or printed
     options = SolverOptions.from_dict(table.get("solver", {}), where=f"{where} [solver]")
     options = options.replace(

@@ -78,8 +78,9 @@ def check_out_dir(outdir: Path) -> None:
 
 def summary(result) -> str:
     residual = "KKT residual" if result.residual_name == "KKT residual" else "|grad J|"
+    method = f"interior point ({result.method} Hessian)" if residual == "KKT residual" else result.method
     text = (
-        f"{result.method}: {result.message}\n"
+        f"{method}: {result.message}\n"
         f"  J = {result.fun:.10g}, {residual} = {result.grad_norm:.3e}, {result.nit} iterations, "
         f"{result.nfev} J / {result.njev} gradient / {result.nhev} Hessian evaluations, {result.time:.2f} s"
     )
