@@ -9,16 +9,25 @@ set, overrides both. A read-only installation therefore works and compiles once 
 :func:`ensure_compiled` checks the cache; when it is cold it prints one line on stderr
 and compiles every kernel for the one signature the wrappers use (C-contiguous float64 /
 int64 arrays); when it is warm each kernel loads on its first call.
+
+numba checks a cached kernel against its own source file only: after an upgrade that changed
+a helper the kernels inline (``_core.py``), the old machine code would still load. So the
+digest of every source file of this package is stamped beside the cache, and where it differs
+(or is missing) this package's cache entries are removed first (:func:`drop_stale`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["COMPILE_SECONDS", "cache_is_warm", "ensure_compiled", "kernels", "status"]
+__all__ = ["COMPILE_SECONDS", "cache_is_warm", "drop_stale", "ensure_compiled", "kernels", "sources_digest", "status"]
+
+STAMP = "motionopt-kernels.sha256"  # the digest of the sources the cache entries beside it were built from
 
 COMPILE_SECONDS = 25  # cold compile of all kernels: 22–23 s of CPU time here (docs/BENCHMARKS.md)
 _state = {"ready": False, "compiled": False, "seconds": 0.0}
@@ -41,6 +50,52 @@ def kernels() -> list:
         second_order_kernel,
         hessian_kernel,
     ]
+
+
+def sources_digest(folder: Path | None = None) -> str:
+    """sha256 over the names and bytes of every ``.py`` file of the kernels package."""
+    h = hashlib.sha256()
+    for f in sorted((folder or Path(__file__).parent).glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def drop_stale(cache_dir: Path, digest: str, stems: set[str]) -> bool:
+    """Remove the cache entries (``*.nbi``, ``*.nbc``) of the modules ``stems`` in ``cache_dir``
+    unless the stamp there holds ``digest``; then stamp it. Returns whether any was removed.
+    An unwritable directory is left as it is (numba then uses or makes another)."""
+    try:
+        if (cache_dir / STAMP).read_text().strip() == digest:
+            return False
+    except OSError:
+        pass
+    removed = False
+    for f in list(cache_dir.glob("*.nbi")) + list(cache_dir.glob("*.nbc")):
+        if f.name.split(".")[0] in stems:
+            try:
+                f.unlink()
+                removed = True
+            except OSError:
+                pass
+    try:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        (cache_dir / STAMP).write_text(digest + "\n")
+    except OSError:
+        pass
+    return removed
+
+
+def _drop_stale_entries() -> None:
+    """:func:`drop_stale` in every directory the kernels cache to."""
+    try:
+        dirs = {Path(k._cache._cache_path) for k in kernels()}  # numba's private cache locator
+    except Exception:  # private numba API changed: keep numba's own checks
+        return
+    digest = sources_digest()
+    stems = {Path(f).stem for f in Path(__file__).parent.glob("*.py")}
+    for d in dirs:
+        drop_stale(d, digest, stems)
 
 
 def cache_is_warm() -> bool:
@@ -82,6 +137,7 @@ def ensure_compiled(quiet: bool = False, load_all: bool = False) -> None:
     """
     if _state["ready"]:
         return
+    _drop_stale_entries()
     warm = cache_is_warm()
     if not warm and not quiet:
         print(
