@@ -4,11 +4,13 @@ robots/talos_arm_batch.toml (qf uniform inside the joint limits).
 
     .venv/bin/python scripts/bench_batch.py [--repeats 3] [--samples 40]
 
-Every timed run is one ``solve_many`` call (pool start-up included; the Dask cluster is started
-once, outside the timings, as a user's cluster would be). The runs are interleaved, repeated, and
-the medians compared; the load average before and after is printed because on a shared 2-core
-machine other processes take cores from the second worker. Every result is checked bit for bit
-against the serial in-process solve.
+Every timed run is one ``solve_many`` call (pool start-up included). Phase 1 times the local
+pool alone (1 and 2 workers, and warm starts), interleaved and repeated; phase 2 starts a Dask
+LocalCluster (2 worker processes, outside the timings, as a user's cluster would be) and times
+Dask against the 2-worker pool, interleaved, both while the cluster runs (its idle processes
+take CPU from the pool too). Medians are compared; the load average is printed because on a
+shared 2-core machine other processes take cores from the second worker. Every result is
+checked bit for bit against the serial in-process solve.
 """
 
 from __future__ import annotations
@@ -60,7 +62,22 @@ def main() -> int:
     t_serial, serial = _timed(lambda: [motionopt.solve(build_problem(t), **options) for t in tables])
     print(f"serial in-process: {t_serial:.2f} s, mean iterations {np.mean([r.nit for r in serial]):.2f}")
 
-    cluster = client = None
+    runs: dict[str, list[float]] = {"pool 1 worker": [], "pool 2 workers": [], "pool 2 workers, warm start": [],
+                                    "pool 2 workers, beside the Dask cluster": [], "dask 2 workers": []}  # fmt: skip
+    warm = None
+    loads = []
+    # phase 1: the process pool alone (a running Dask cluster, even idle, takes CPU from it)
+    for _ in range(args.repeats):
+        loads.append(os.getloadavg()[0])
+        t, res = _timed(lambda: motionopt.solve_many(tables, workers=1, **options))
+        assert _identical(res, serial)
+        runs["pool 1 worker"].append(t)
+        t, res = _timed(lambda: motionopt.solve_many(tables, workers=2, **options))
+        assert _identical(res, serial)
+        runs["pool 2 workers"].append(t)
+        t, warm = _timed(lambda: motionopt.solve_many(tables, workers=2, warm_start="nearest", **options))
+        runs["pool 2 workers, warm start"].append(t)
+    # phase 2: Dask against the pool, both while the cluster runs
     if not args.no_dask:
         import distributed
 
@@ -72,26 +89,14 @@ def main() -> int:
         t_cold, first = _timed(lambda: motionopt.solve_many(tables, executor=executor, **options))
         print(f"dask, first run (imports and robot loading in the workers): {t_cold:.2f} s")
         assert _identical(first, serial), "dask results differ from the serial solves"
-
-    runs: dict[str, list[float]] = {"pool 1 worker": [], "pool 2 workers": [], "dask 2 workers": [],
-                                    "pool 2 workers, warm start": []}  # fmt: skip
-    warm = None
-    loads = []
-    for _ in range(args.repeats):
-        loads.append(os.getloadavg()[0])
-        t, res = _timed(lambda: motionopt.solve_many(tables, workers=1, **options))
-        assert _identical(res, serial)
-        runs["pool 1 worker"].append(t)
-        t, res = _timed(lambda: motionopt.solve_many(tables, workers=2, **options))
-        assert _identical(res, serial)
-        runs["pool 2 workers"].append(t)
-        if client is not None:
+        for _ in range(args.repeats):
+            loads.append(os.getloadavg()[0])
+            t, res = _timed(lambda: motionopt.solve_many(tables, workers=2, **options))
+            assert _identical(res, serial)
+            runs["pool 2 workers, beside the Dask cluster"].append(t)
             t, res = _timed(lambda: motionopt.solve_many(tables, executor=executor, **options))
             assert _identical(res, serial)
             runs["dask 2 workers"].append(t)
-        t, warm = _timed(lambda: motionopt.solve_many(tables, workers=2, warm_start="nearest", **options))
-        runs["pool 2 workers, warm start"].append(t)
-    if client is not None:
         client.close()
         cluster.close()
     med = {k: statistics.median(v) for k, v in runs.items() if v}
@@ -104,8 +109,9 @@ def main() -> int:
     print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x (medians), "
           f"{best['pool 1 worker'] / best['pool 2 workers']:.2f}x (best runs)")
     if "dask 2 workers" in med:
-        print(f"dask 2 workers / pool 2 workers: {med['dask 2 workers'] / med['pool 2 workers']:.2f}x (medians), "
-              f"{best['dask 2 workers'] / best['pool 2 workers']:.2f}x (best runs)")
+        beside = "pool 2 workers, beside the Dask cluster"
+        print(f"dask 2 workers / pool 2 workers (both beside the cluster): {med['dask 2 workers'] / med[beside]:.2f}x "
+              f"(medians), {best['dask 2 workers'] / best[beside]:.2f}x (best runs)")
     print("results of every pool and dask run identical (bit for bit) to the serial solves: yes")
     cold_it = np.array([r.nit for r in serial], dtype=float)
     warm_it = np.array([r.nit for r in warm], dtype=float)

@@ -134,3 +134,17 @@ def test_limit_errors_of_a_problem_file_name_the_file(tmp_path, extra, fragments
     for fragment in fragments:
         assert fragment in line, line
     assert not (tmp_path / "r.json").exists()
+
+
+def test_compare_takes_no_limits_like_optimize(tmp_path):
+    limited = run("compare", TALOS, "--methods", "newton", "--quiet", "--out-dir", tmp_path / "a")
+    free = run("compare", TALOS, "--methods", "newton", "--quiet", "--no-limits", "--out-dir", tmp_path / "b")
+    J_limited = json.loads((tmp_path / "a" / "newton.json").read_text())["fun"]
+    J_free = json.loads((tmp_path / "b" / "newton.json").read_text())["fun"]
+    assert J_limited == pytest.approx(11.8773796, abs=1e-6) and J_free < J_limited - 3  # the limits cost effort
+
+    def head(proc):
+        line = next(x for x in proc.stdout.splitlines() if x.startswith("| method"))
+        return [c.strip() for c in line.strip("|").split("|")]
+
+    assert head(limited)[3] == "KKT" and head(free)[3] == "‖g‖"

@@ -72,7 +72,7 @@ def compare_command(args) -> int:
     from ..problem import MotionProblem
     from ..problem_file import read_spec
 
-    spec, options = read_spec(args.problem)
+    spec, options = read_spec(args.problem, limits=False if args.no_limits else None)
     options = options.replace(tol=args.tol, line_search=args.line_search)
     methods = args.methods or list(PAPER_METHODS)
     for m in methods:

@@ -22,6 +22,11 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"motionopt: error: {message} (see `{self.prog} --help`)\n")
 
 
+NO_LIMITS_HELP = (
+    "the paper's unconstrained problem: no joint position/velocity/acceleration/torque limits "
+    "(default: the robot's limits, or the file's [limits])"
+)
+
 def add_problem_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("problem (override the file, or define it without one)")
     g.add_argument("--robot", help="URDF path or example-robot-data name")
@@ -38,12 +43,7 @@ def add_problem_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--lock", action="append", metavar="JOINT=VALUE", help="fix a joint (repeatable)")
     g.add_argument("--fixed-base", action="store_true", help="drop a floating root joint")
     g.add_argument("--allow-outside-limits", action="store_true", help="accept q0/qf outside the joint limits")
-    g.add_argument(
-        "--no-limits",
-        action="store_true",
-        help="the paper's unconstrained problem: no joint position/velocity/acceleration/torque limits "
-        "(default: the robot's limits, or the file's [limits])",
-    )
+    g.add_argument("--no-limits", action="store_true", help=NO_LIMITS_HELP)
     g.add_argument("--hessian", choices=HESSIANS, help="Hessian for newton/hybrid (default exact)")
 
 
@@ -136,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out-dir", default="out", help="where the table, results and figures go (default ./out)")
     p.add_argument("--html", action="store_true", help="also write replay.html of the lowest-J motion")
+    p.add_argument("--no-limits", action="store_true", help=NO_LIMITS_HELP)
     p.add_argument("--quiet", action="store_true", help="no iteration log")
     p.set_defaults(func=compare_command)
 
