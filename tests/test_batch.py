@@ -218,3 +218,31 @@ def test_batch_command_on_a_dask_scheduler(dask_cluster, tmp_path):
     bad = run_motionopt("batch", batch, "-o", tmp_path / "o2", "--scheduler", "tcp://127.0.0.1:9")
     assert bad.returncode == 2 and bad.stderr.startswith("motionopt: error: --scheduler tcp://127.0.0.1:9: cannot")
     assert bad.stderr.count("\n") == 1 and not (tmp_path / "o2").exists()
+
+
+def test_worker_undoes_a_small_malloc_trim_threshold():
+    """Under MALLOC_TRIM_THRESHOLD_=65536 (what Dask's nanny gives its workers) glibc maps every
+    allocation above 128 KiB anew; after the worker's set-up an 8 MB array comes from the heap."""
+    import subprocess
+    import sys
+
+    code = """
+import ctypes, numpy as np
+from motionopt.batch.worker import init_worker
+class Info(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd",
+                                                 "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
+libc = ctypes.CDLL("libc.so.6")
+libc.mallinfo2.restype = Info
+def mapped_while_alive():
+    a = np.ones(1 << 20)
+    n = libc.mallinfo2().hblks
+    del a
+    return n - libc.mallinfo2().hblks
+before = mapped_while_alive()
+init_worker(ignore_sigint=False)
+print(before, mapped_while_alive())
+"""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "0"], out.stdout + out.stderr

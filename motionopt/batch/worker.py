@@ -85,7 +85,31 @@ def init_worker(ignore_sigint: bool = True) -> None:
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1)  # process-wide, for the life of the worker
+    undo_small_malloc_trim()
     _WORKER_READY = True
+
+
+MALLOC_THRESHOLDS = {-1: 256 << 20, -3: 64 << 20}  # glibc mallopt: M_TRIM_THRESHOLD, M_MMAP_THRESHOLD [bytes]
+
+
+def undo_small_malloc_trim() -> bool:
+    """Where the process was started with a small ``MALLOC_TRIM_THRESHOLD_`` (Dask's nanny
+    sets 65536 for its workers), raise glibc's trim and mmap thresholds (``mallopt``).
+
+    That variable also freezes glibc's mmap threshold at 128 KiB, so every temporary array
+    above it (the dynamics at the nodes, the Hessian blocks) is mapped and unmapped anew: the
+    same 20 limited talos solves took 1.6–2.2 s in a Dask worker against 0.9–1.2 s in a pool
+    worker, 1.1–1.5 s with the thresholds raised. Returns whether they were raised (glibc only)."""
+    value = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    if value is None or not value.isdigit() or int(value) >= MALLOC_THRESHOLDS[-1]:
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        return all(libc.mallopt(param, size) == 1 for param, size in MALLOC_THRESHOLDS.items())
+    except (OSError, AttributeError):  # not glibc
+        return False
 
 
 def worker_robot(spec: dict[str, Any]):
