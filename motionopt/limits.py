@@ -45,6 +45,7 @@ __all__ = [
     "check_locked",
     "endpoint_limits",
     "freeze",
+    "position_units",
     "problem_limits",
 ]
 
@@ -306,6 +307,11 @@ def problem_limits(robot, option: Any, *, where: str = "limits") -> Limits | Non
     if isinstance(option, Mapping):
         return Limits.from_dict(option, robot, where=where)
     raise MotionoptError(f'{where} must be "model", None, a motionopt.Limits or a [limits] table, got {option!r}')
+
+
+def position_units(robot) -> list[str]:
+    """Per joint, the unit of its position: ``"rad"`` (revolute or continuous) or ``"m"`` (prismatic)."""
+    return ["rad" if r else "m" for r in robot.revolute]
 
 
 OUTSIDE_HINT = (

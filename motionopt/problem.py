@@ -21,7 +21,7 @@ from . import pickling
 from .dynamics import rnea
 from .evaluation import ProblemEvaluation
 from .exceptions import MotionoptError
-from .limits import OUTSIDE_HINT, check_locked, endpoint_limits, freeze, problem_limits
+from .limits import OUTSIDE_HINT, check_locked, endpoint_limits, freeze, position_units, problem_limits
 from .robot import Robot, load_robot
 from .smoothing import Smoothing, optional_weights
 from .spec import (
@@ -142,7 +142,7 @@ class MotionProblem:
         self.robot = robot
         self.q0 = _vector("q0", q0, n)
         self.qf = _vector("qf", qf, n)
-        units = ["rad" if r else "m" for r in robot.revolute]
+        units = position_units(robot)
         if not allow_outside_limits:
             for name, q in (("q0", self.q0), ("qf", self.qf)):
                 bad = np.flatnonzero((q < robot.lower - 1e-12) | (q > robot.upper + 1e-12))
@@ -330,7 +330,7 @@ class MotionProblem:
             robot = load_robot(source, lock=dict(spec.lock) or None, fixed_base=spec.fixed_base)
         prefix = f"{spec.source}: " if spec.source else ""
         checked = problem_limits(robot, spec.limits, where=f"{prefix}[limits]")
-        units = ["rad" if r else "m" for r in robot.revolute]
+        units = position_units(robot)
         check_via(spec.via, robot.joint_names, float(spec.tf), checked, where=f"{prefix}via", units=units)
         initial = spec.initial
         if not isinstance(initial, str):

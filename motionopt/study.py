@@ -7,6 +7,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .limits import position_units
 from .problem import MotionProblem
 from .solvers import SolveResult, solve
 from .spec import PAPER_METHODS, STUDY_MAX_ITER, SolverOptions
@@ -80,10 +81,9 @@ def describe_minimum(result: SolveResult) -> str:
 
 
 def joint_units(robot) -> list[str]:
-    """``"rad"`` for a revolute (or continuous) joint, ``"m"`` for a prismatic one."""
-    kinds = [robot.model.joints[k + 1].shortname() for k in range(robot.nv)]
-    prismatic = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
-    return ["m" if kind in prismatic else "rad" for kind in kinds]
+    """``"rad"`` for a revolute (or continuous) joint, ``"m"`` for a prismatic one
+    (:func:`motionopt.limits.position_units`)."""
+    return position_units(robot)
 
 
 def format_table(results: dict[str, SolveResult]) -> str:

@@ -95,8 +95,10 @@ def summary(result) -> str:
         return text + "\n" + "\n".join(lines)
     excess, joint = result.problem.limit_violation(result.x)
     if excess > 0:
+        from ..limits import position_units
+
         robot = result.problem.robot
-        unit = "rad" if robot.revolute[robot.joint_names.index(joint)] else "m"
+        unit = position_units(robot)[robot.joint_names.index(joint)]
         text += (
             f"\n  note: the motion leaves the position limits of joint {joint!r} by {excess:.3g} {unit} "
             "(limits are enforced at q0 and qf only: this problem has limits = false / --no-limits)"
