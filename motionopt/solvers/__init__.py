@@ -8,7 +8,8 @@ request) or after ``max_iter`` iterations and return a :class:`SolveResult` shap
 scipy's ``OptimizeResult``. One module per method
 (:mod:`.steepest`, :mod:`.bfgs`, :mod:`.newton`, :mod:`.hybrid`), the loop they share
 (:mod:`.driver`), the line searches (:mod:`.linesearch`), the counted objective of a run
-(:mod:`.objective`), the result with its status codes (:mod:`.result`) and multi-start
+(:mod:`.objective`), the result with its status codes (:mod:`.result`), single-threaded BLAS
+(:mod:`.blas`) and multi-start
 (:mod:`.multistart`).
 """
 
@@ -18,12 +19,12 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from ..exceptions import MotionoptError
 from ..problem import MotionProblem
 from ..spec import METHODS, SolverOptions
 from .bfgs import Bfgs
+from .blas import single_threaded_blas
 from .constrained import solve_limited
 from .driver import Direction, run
 from .hybrid import Hybrid
@@ -34,18 +35,6 @@ from .steepest import Steepest
 from .trust_region import run_trust_region
 
 __all__ = ["METHODS", "Objective", "SolveResult", "SolverOptions", "newton_direction", "solve", "to_banded"]
-
-
-_BLAS: list[ThreadpoolController] = []
-
-
-def single_threaded_blas():
-    """A context in which BLAS runs one thread (:mod:`threadpoolctl`). The controller, which
-    finds the loaded BLAS libraries (≈ 0.35 ms, a few percent of a 7-dof Newton solve), is
-    made once per process, on first use: after numpy and scipy.linalg are loaded."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 def _direction(options: SolverOptions, objective: Objective) -> Direction:

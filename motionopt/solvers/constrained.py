@@ -11,7 +11,6 @@ import time
 from functools import cached_property
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..constraints import LinearConstraints, TorqueConstraints
 from ..exceptions import MotionoptError
@@ -19,6 +18,7 @@ from ..feasibility import DENSE_PER_SPAN, limit_use, shortest_durations
 from ..limits import KINDS, UNITS, Limits
 from ..spec import SolverOptions
 from ..via import via_constraints
+from .blas import single_threaded_blas
 from .interior_point import interior_point
 from .result import INFEASIBLE, NOT_FINITE, SolveResult, status_message
 
@@ -119,7 +119,7 @@ def solve_limited(
     extra: list[float] = []
     history: dict | None = None
     totals = [0, 0, 0, 0]
-    with threadpool_limits(limits=1, user_api="blas"):
+    with single_threaded_blas():
         for refinement in range(MAX_REFINEMENTS + 1):
             torque = TorqueConstraints(problem, limits, extra)
             res = interior_point(
