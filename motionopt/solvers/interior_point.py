@@ -76,7 +76,6 @@ def interior_point(
     callback=None,
     gap_tol: float | None = None,
     feas_tol: float = 1e-9,
-    mu0: float = MU0,
     z0: np.ndarray | None = None,
 ) -> IPMResult:
     """Run the interior-point iterations from ``x0``.
@@ -107,7 +106,7 @@ def interior_point(
         return IPMResult(x=x, z=np.zeros(0), y=np.zeros(0), converged=False, status="not_finite", nit=0,
                          violation=np.inf, kkt=np.inf, history={"iteration": [0], "fun": [float(ev.cost)],
                          "grad_norm": [np.inf], "step": [0.0], "time": [0.0], "method": [hessian],
-                         "hessian_modified": [False], "mu": [mu0], "violation": [np.inf]}, nfev=1, njev=1,
+                         "hessian_modified": [False], "mu": [MU0], "violation": [np.inf]}, nfev=1, njev=1,
                          best_violation_x=x)  # fmt: skip
     sf = min(1.0, 100.0 / max(np.max(np.abs(grad)), 1e-300))
     g = sysm.values(x, ev)
@@ -119,7 +118,7 @@ def interior_point(
         z = np.maximum(z, 1e-3 * mu / s)
     else:
         s = np.maximum(-g, 1e-2)
-        mu = mu0
+        mu = MU0
         z = mu / s
     y = np.zeros(E.shape[0])
     nu = 1.0
