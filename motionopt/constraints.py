@@ -317,22 +317,23 @@ class TorqueConstraints:
 
 
 def lagrangian_hessian(
-    problem, dyn_nodes, objective_scale: float, lam_nodes, torque=None, dyn_extra=None, lam_extra=None
+    problem, dyn_nodes, objective_scale: float, lam_nodes=None, torque=None, dyn_extra=None, lam_extra=None
 ):
     """∇²(s·J + Σ ν_ki τ_i(t_k)) ``(size, size)``: eq. (14) for s·J with λ = s·w_k W τ_k + ν_k at
     the nodes (one λ-contraction), plus the contraction with ν at the extra check times of
     ``torque`` (a :class:`TorqueConstraints`).
 
     With ``problem.hessian_kind == "gauss-newton"`` J's second term is dropped (the torque
-    constraints' curvature is kept).
+    constraints' curvature is kept); with ``lam_nodes=None``, every second term (the
+    Gauss–Newton part of eq. 14 alone, positive semidefinite).
     """
     b = problem.basis
     wW = objective_scale * b.node_weights[:, None] * problem.weights
     H = gauss_newton_term(problem, dyn_nodes, np.broadcast_to(wW, dyn_nodes.tau.shape), b.span, b.local)
-    lam = lam_nodes + (wW * dyn_nodes.tau if problem.hessian_kind == "exact" else 0.0)
+    lam = 0.0 if lam_nodes is None else lam_nodes + (wW * dyn_nodes.tau if problem.hessian_kind == "exact" else 0.0)
     if np.any(lam):
         H += second_order_term(problem, dyn_nodes, lam, b.span, b.local)
-    if dyn_extra is not None and lam_extra is not None and np.any(lam_extra):
+    if lam_nodes is not None and dyn_extra is not None and lam_extra is not None and np.any(lam_extra):
         H += second_order_term(problem, dyn_extra, lam_extra, torque.extra_span, torque.extra_beta)
     if getattr(problem, "smoothing", None) is not None:  # ½∫ q̇ᵀW_v q̇ + q̈ᵀW_a q̈: constant
         H += objective_scale * problem.smoothing.hessian

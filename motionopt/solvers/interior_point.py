@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constraints import LinearConstraints, TorqueConstraints, gauss_newton_term, lagrangian_hessian
+from ..constraints import LinearConstraints, TorqueConstraints, lagrangian_hessian
 from ..spec import DEFAULT_MAX_ITER, METHOD, SWITCH_RATIO, TOL
 from .ipm_system import RowSystem, factorize, reset_slacks
 
@@ -175,18 +175,13 @@ def interior_point(
             if sub == "gauss-newton" and (mu <= GN_MU or kkt <= GN_RATIO * kkt0):
                 sub = "newton"
             # the Newton system
-            if sub == "gauss-newton":
-                b = problem.basis
-                wW = sf * b.node_weights[:, None] * problem.weights * np.ones_like(ev.dynamics.tau)
-                H = gauss_newton_term(problem, ev.dynamics, wW, b.span, b.local)
-                if problem.smoothing is not None:
-                    H = H + sf * problem.smoothing.hessian
-                counts["h"] += 1
-                bw = problem.hessian_bandwidth
-            elif sub == "newton":
-                nodes, extra = sysm.torque_multipliers(z)
-                lam_nodes = np.zeros_like(ev.dynamics.tau) if nodes is None else nodes
-                H = lagrangian_hessian(problem, ev.dynamics, sf, lam_nodes, torque, ev.extra, extra)
+            if sub in ("gauss-newton", "newton"):
+                if sub == "newton":
+                    nodes, extra = sysm.torque_multipliers(z)
+                    nodes = np.zeros_like(ev.dynamics.tau) if nodes is None else nodes
+                else:  # Gauss–Newton: no second terms
+                    nodes = extra = None
+                H = lagrangian_hessian(problem, ev.dynamics, sf, nodes, torque, ev.extra, extra)
                 counts["h"] += 1
                 bw = problem.hessian_bandwidth
             else:
