@@ -174,23 +174,13 @@ def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature
     quadrature ``node_weights (N,)``, the diagonal ``weights (nv,)`` of W and, for the exact
     Hessian, ``blocks = (qq, vv, qv, aq)`` of the λ-contraction (``None``: Gauss–Newton)."""
     ensure_compiled()
-    from .assembly import hessian_kernel
+    from .assembly import hessian_kernel, span_rows_kernel
 
     N, n = dtau.shape[:2]
     exact = blocks is not None
     z = np.zeros((N, n, n))
     qq, vv, qv, aq = (_arg(b) for b in blocks) if exact else (z, z, z, z)
-    return _call(
-        hessian_kernel,
-        _arg(dtau),
-        _arg(beta),
-        _arg(node_weights),
-        _arg(weights),
-        qq,
-        vv,
-        qv,
-        aq,
-        int(m),
-        int(quadrature),
-        exact,
-    )
+    beta = _arg(beta)
+    T, TW = _call(span_rows_kernel, _arg(dtau), beta, _arg(node_weights), _arg(weights), int(quadrature))
+    gauss_newton = np.matmul(TW.transpose(0, 2, 1), T)  # Σ_k w_k T_kᵀ W T_k per span
+    return _call(hessian_kernel, gauss_newton, beta, qq, vv, qv, aq, int(m), int(quadrature), exact)

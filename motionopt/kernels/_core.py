@@ -23,9 +23,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+# Floating-point contraction (fused multiply-add) and reassociation of sums: the recursions are
+# sums of products, and letting LLVM fuse and reorder them made the first-derivative kernel 7–10 %
+# faster (docs/BENCHMARKS.md). Rounding changes at the 1e-16 relative level; NaN, infinities and
+# signed zeros keep their IEEE meaning (no "nnan", "ninf", "nsz").
+FASTMATH = {"contract", "reassoc"}
+
+# The batched entry points (they allocate their outputs and workspace).
+kernel = njit(cache=True, fastmath=FASTMATH)
+
+# Small helpers numba inlines into its caller's IR (dot products of rows).
+inline = njit(cache=True, inline="always", fastmath=FASTMATH)
+
 # Per-sample helpers allocate nothing: compiled without reference counting, so that a call
 # (on row views of the workspace) costs no atomic increments (measured 2x per call).
-noalloc = njit(cache=True, _nrt=False)
+noalloc = njit(cache=True, _nrt=False, fastmath=FASTMATH)
 
 # --------------------------------------------------------------------------- 3- and 6-vectors
 
@@ -64,7 +76,7 @@ def force_cross(x, f, out):
     out[5] = xw0 * fa1 - xw1 * fa0 + xl0 * fl1 - xl1 * fl0
 
 
-@njit(cache=True, inline="always")
+@inline
 def dot6(x, y):
     return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3] + x[4] * y[4] + x[5] * y[5]
 

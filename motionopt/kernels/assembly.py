@@ -4,47 +4,68 @@ At quadrature node k of knot span s the states depend only on the control points
 s … s + d, through β_x[k, c] (x ∈ {q, q̇, q̈}: B, Ḃ, B̈ on the active points). Per node,
 T_k = Σ_x ∂τ/∂x β_x[k, ·] is ``(n, (d + 1) n)`` and the span block of H gains
 w_k T_kᵀ W T_k (the Gauss–Newton term) plus Σ_{x, y} β_x β_y (Σ_i λ_i ∂²τ_i/∂x∂y).
+
+The Gauss–Newton products are one batched BLAS product per span, taken by numpy between
+the two kernels below (numba's own BLAS binding added seconds to the cold compile).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from ._core import kernel
 
 
-@njit(cache=True)
-def hessian_kernel(dtau, beta, node_weights, weights, qq, vv, qv, aq, m, quadrature, exact):
-    """H ``(m n, m n)`` over all control points (boundary rows included).
+@kernel
+def span_rows_kernel(dtau, beta, node_weights, weights, quadrature):
+    """The per-span rows ``(T, TW)``, each ``(spans, quadrature n, (d + 1) n)``.
+
+    Row ``kk n + i`` of span s is T_k's row i at node k = s·quadrature + kk; TW is it scaled
+    by w_k W_ii, so that the span's Gauss–Newton block is ``TW[s]ᵀ T[s]``.
 
     Args:
         dtau: ``(N, n, 3n)`` ∂τ/∂(q, q̇, q̈) at the nodes (span-major, ``quadrature`` per span).
         beta: ``(3, N, d + 1)`` basis values B, Ḃ, B̈ on the active control points.
         node_weights: ``(N,)`` quadrature weights [s]; weights: ``(n,)`` diagonal of W.
-        qq, vv, qv, aq: ``(N, n, n)`` the λ-contraction blocks (λ = w_k W τ_k), used if ``exact``.
     """
     N, n = dtau.shape[0], dtau.shape[1]
     dp1 = beta.shape[2]
+    spans = N // quadrature
+    T = np.empty((spans, quadrature * n, dp1 * n))
+    TW = np.empty((spans, quadrature * n, dp1 * n))
+    for k in range(N):
+        s, kk = k // quadrature, k % quadrature
+        for i in range(n):
+            row = kk * n + i
+            wi = node_weights[k] * weights[i]
+            for c in range(dp1):
+                b0, b1, b2 = beta[0, k, c], beta[1, k, c], beta[2, k, c]
+                for j in range(n):
+                    t = b0 * dtau[k, i, j] + b1 * dtau[k, i, n + j] + b2 * dtau[k, i, 2 * n + j]
+                    T[s, row, c * n + j] = t
+                    TW[s, row, c * n + j] = wi * t
+    return T, TW
+
+
+@kernel
+def hessian_kernel(gauss_newton, beta, qq, vv, qv, aq, m, quadrature, exact):
+    """H ``(m n, m n)`` over all control points (boundary rows included).
+
+    Args:
+        gauss_newton: ``(spans, (d + 1) n, (d + 1) n)`` the spans' Gauss–Newton blocks
+            Σ_k w_k T_kᵀ W T_k (see :func:`span_rows_kernel`).
+        beta: ``(3, N, d + 1)`` basis values B, Ḃ, B̈ on the active control points.
+        qq, vv, qv, aq: ``(N, n, n)`` the λ-contraction blocks (λ = w_k W τ_k), used if ``exact``.
+    """
+    N, dp1 = beta.shape[1], beta.shape[2]
+    n = qq.shape[1]
     w = dp1 * n
     H = np.zeros((m * n, m * n))
-    # Gauss–Newton term per knot span: its `quadrature` nodes stacked, T_s = [T_k]_k is
-    # (quadrature n, w) and the span block gains T_sᵀ diag(w_k W) T_s, one BLAS product
-    # (the per-node scalar loops took two thirds of the assembly)
-    T = np.empty((quadrature * n, w))
-    TW = np.empty((quadrature * n, w))
-    for s in range(N // quadrature):
+    for s in range(gauss_newton.shape[0]):
         off = s * n
-        for kk in range(quadrature):
-            k = s * quadrature + kk
-            for i in range(n):
-                row = kk * n + i
-                wi = node_weights[k] * weights[i]
-                for c in range(dp1):
-                    b0, b1, b2 = beta[0, k, c], beta[1, k, c], beta[2, k, c]
-                    for j in range(n):
-                        t = b0 * dtau[k, i, j] + b1 * dtau[k, i, n + j] + b2 * dtau[k, i, 2 * n + j]
-                        T[row, c * n + j] = t
-                        TW[row, c * n + j] = wi * t
-        H[off : off + w, off : off + w] += np.dot(TW.T, T)
+        for r in range(w):
+            for c in range(r, w):
+                H[off + r, off + c] += gauss_newton[s, r, c]
     if exact:
         for k in range(N):
             off = (k // quadrature) * n

@@ -35,7 +35,7 @@ _state = {"ready": False, "compiled": False, "seconds": 0.0}
 
 def kernels() -> list:
     """The compiled entry points (numba dispatchers), in the order :func:`ensure_compiled` builds them."""
-    from .assembly import hessian_kernel
+    from .assembly import hessian_kernel, span_rows_kernel
     from .first_order import first_order_kernel, rnea_kernel
     from .reverse import vjp_kernel, weighted_vjp_kernel
     from .second_order import contraction_kernel, first_and_contraction_kernel, second_order_kernel
@@ -48,6 +48,7 @@ def kernels() -> list:
         contraction_kernel,
         first_and_contraction_kernel,
         second_order_kernel,
+        span_rows_kernel,
         hessian_kernel,
     ]
 
@@ -131,7 +132,7 @@ def ensure_compiled(quiet: bool = False, load_all: bool = False) -> None:
     """Make the kernels usable; cheap after the first call.
 
     With a warm cache nothing is loaded here: each kernel loads from the cache on its first
-    call (a CLI run needs four of the eight). Otherwise one line on stderr says that the
+    call (a CLI run needs about half of them). Otherwise one line on stderr says that the
     kernels compile, and all of them are compiled now, once. ``load_all`` loads (or compiles)
     every kernel in any case.
     """
@@ -155,7 +156,7 @@ def _call_all() -> None:
     """Call every kernel once on a one-joint model: compiles (or loads) the signature the wrappers use."""
     m = _dummy_model()
     x = np.zeros((1, 1))
-    rnea, first, vjp, wvjp, contraction, first_contraction, second, hessian = kernels()
+    rnea, first, vjp, wvjp, contraction, first_contraction, second, span_rows, hessian = kernels()
     rnea(*m, x, x, x)
     first(*m, x, x, x)
     vjp(*m, x, x, x, x)
@@ -164,7 +165,8 @@ def _call_all() -> None:
     first_contraction(*m, x, x, x, x)
     second(*m, x, x, x)
     z = np.zeros((1, 1, 1))
-    hessian(np.zeros((1, 1, 3)), np.zeros((3, 1, 1)), np.ones(1), np.ones(1), z, z, z, z, 1, 1, True)
+    span_rows(np.zeros((1, 1, 3)), np.zeros((3, 1, 1)), np.ones(1), np.ones(1), 1)
+    hessian(z, np.zeros((3, 1, 1)), z, z, z, z, 1, 1, True)
 
 
 def status() -> dict:

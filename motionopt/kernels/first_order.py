@@ -15,12 +15,11 @@ give zeros. This is the formulation of Carpentier & Mansard (RSS 2018).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, noalloc, subtree_sums
+from ._core import dot6, force_cross, forward, inertia_apply, inline, joint_columns, kernel, noalloc, subtree_sums
 
 
-@njit(cache=True, inline="always")
+@inline
 def workspace(n):
     """Scratch arrays of one sample for ``n`` joints."""
     R = np.empty((n, 3, 3))
@@ -38,7 +37,7 @@ def workspace(n):
     return R, t, v6, mc, Io, Ym, Ymc, YIo, Dmc, DIo, tmp, Rl
 
 
-@njit(cache=True)
+@kernel
 def rnea_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a):
     """τ ``(N, n)`` for ``q, v, a (N, n)``: world-frame RNEA, τ_k = S_k·F_k + armature_k q̈_k."""
     N, n = q.shape
@@ -120,7 +119,7 @@ def geometry(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, gravity, q, v, 
             DFq[l, i] += x[i] + y[i]
 
 
-@njit(cache=True, inline="always")
+@inline
 def derivative_array(parents, N, n):
     """``(N, n, 3n)`` for ∂τ: uninitialized on a chain (every pair of joints is written), zeros
     on a tree (pairs on different branches are not; zero-filling cost a few percent of the
@@ -131,7 +130,7 @@ def derivative_array(parents, N, n):
     return np.empty((N, n, 3 * n))
 
 
-@njit(cache=True)
+@kernel
 def first_order_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a):
     """τ ``(N, n)`` and ∂τ/∂(q, q̇, q̈) ``(N, n, 3n)``, ``[s, i, j] = ∂τ_i/∂p_j``, p = (q, q̇, q̈)."""
     N, n = q.shape

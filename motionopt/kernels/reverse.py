@@ -16,9 +16,8 @@ of J (paper, eq. 13) needs; no Jacobian is formed.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, motion_cross, noalloc
+from ._core import dot6, force_cross, forward, inertia_apply, joint_columns, kernel, motion_cross, noalloc
 from .first_order import workspace
 
 
@@ -107,7 +106,7 @@ def _sample(
         g[2 * n + j] = dot6(P[j], S[j]) + armature[j] * lam[j]
 
 
-@njit(cache=True)
+@kernel
 def vjp_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam):
     """τ ``(N, n)`` and ``g (N, 3n)``, ``g[s] = λ_sᵀ ∂τ/∂(q, q̇, q̈)`` for given ``λ (N, n)``."""
     N, n = q.shape
@@ -144,7 +143,7 @@ def vjp_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gra
     return tau, g
 
 
-@njit(cache=True)
+@kernel
 def weighted_vjp_kernel(
     parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, weights, node_weights
 ):

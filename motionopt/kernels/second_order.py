@@ -26,14 +26,13 @@ world frame). The full tensor applies the same with λ = e_i for every i.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ._core import dot6, force_cross, inertia_apply, motion_cross, noalloc, variation
+from ._core import dot6, force_cross, inertia_apply, inline, kernel, motion_cross, noalloc, variation
 from .first_order import derivative_array, geometry, workspace
 from .reverse import psi_sums
 
 
-@njit(cache=True, inline="always")
+@inline
 def lam_workspace(n):
     """Scratch arrays of the λ-dependent part: psi, P, Q, w, DPq, DQq, DQv rows; Emc, EIo."""
     return np.zeros((7, n, 6)), np.empty((n, 3)), np.empty((n, 3, 3))
@@ -107,7 +106,7 @@ def _contract(parents, mass, lam, ws, lws, qq, vv, qv, aq):
             j = parents[j]
 
 
-@njit(cache=True)
+@kernel
 def contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam):
     """``(qq, vv, qv, aq)``, each ``(N, n, n)``: Σ_i λ_i ∂²τ_i/∂x_j∂y_l; ``qv`` is (q_j, q̇_l),
     ``aq`` is (q̈_j, q_l)."""
@@ -120,7 +119,7 @@ def contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armat
     return qq, vv, qv, aq
 
 
-@njit(cache=True)
+@kernel
 def first_and_contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a, lam):
     """∂τ/∂(q, q̇, q̈) ``(N, n, 3n)`` and the contraction blocks in one pass over the samples."""
     N, n = q.shape
@@ -149,7 +148,7 @@ def first_and_contraction_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_
     return d, qq, vv, qv, aq
 
 
-@njit(cache=True)
+@kernel
 def second_order_kernel(parents, jtype, axis, Rp, tp, mass, mc_loc, Io_loc, armature, gravity, q, v, a):
     """The full tensors ``(qq, vv, qv, aq)``, each ``(N, n, n, n)``, ``[s, i, j, l] = ∂²τ_i/∂x_j∂y_l``."""
     N, n = q.shape
