@@ -29,8 +29,10 @@ from numba import njit
 # signed zeros keep their IEEE meaning (no "nnan", "ninf", "nsz").
 FASTMATH = {"contract", "reassoc"}
 
-# The batched entry points (they allocate their outputs and workspace).
-kernel = njit(cache=True, fastmath=FASTMATH)
+# The batched entry points (they allocate their outputs and workspace). They release the GIL while
+# they run, so that the process's other threads (a Dask worker's event loop, a progress bar) run
+# meanwhile instead of forcing a GIL hand-over in the middle of a solve.
+kernel = njit(cache=True, fastmath=FASTMATH, nogil=True)
 
 # Small helpers numba inlines into its caller's IR (dot products of rows).
 inline = njit(cache=True, inline="always", fastmath=FASTMATH)
