@@ -1,11 +1,12 @@
 """solve_many: the same results as serial solves, on a local pool and on a Dask LocalCluster;
-warm starts; failures recorded, not fatal; a worker that dies is retried once."""
+warm starts; short solves in chunks; failures recorded, not fatal; a worker that dies is retried once."""
 
 from __future__ import annotations
 
 import os
 import pickle
 import signal
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -13,9 +14,9 @@ from helpers import LIFT, lift
 
 import motionopt
 from motionopt.batch import FAILED, solve_many
-from motionopt.batch.executor import WorkerPool, execute
+from motionopt.batch.executor import MAX_CHUNK, TASK_SECONDS, WorkerPool, chunk_size, execute
 from motionopt.batch.warm import features, plan_warm_starts
-from motionopt.batch.worker import Task, run_task, worker_robot
+from motionopt.batch.worker import Task, run_task, run_tasks, worker_robot
 from motionopt.problem_file import read_problem_file
 from motionopt.resample import warm_start_x
 
@@ -24,6 +25,11 @@ QF = [[0.0, 0.0], [0.3, -0.4], [-0.5, 0.6], [0.1, 0.2], [0.35, -0.3]]
 
 def _problems():
     return [lift(qf=qf, tf=1.0 + 0.1 * k) for k, qf in enumerate(QF)]
+
+
+def _many_problems(count: int = 16):
+    """``count`` different lifting problems (each solves in a few ms: chunks form)."""
+    return [lift(qf=[0.05 * k - 0.4, 0.5 - 0.06 * k], tf=1.0 + 0.05 * k) for k in range(count)]
 
 
 def _same(a, b) -> None:
@@ -134,31 +140,35 @@ def test_worker_robot_is_the_process_memo_that_unpickling_uses(monkeypatch):
     assert worker_robot({**spec, "lock": {"elbow": 0.1}}) is not fresh  # the locked joints are part of the key
 
 
-def _die_on_index_1(task: Task):
-    """A task function whose worker process is killed (SIGKILL) while it runs problem 1."""
-    if task.index == 1:
+def _die_on_index_5(task: Task):
+    """A task function whose worker process is killed (SIGKILL) while it runs problem 5 (in the first chunk of several: 16 problems, 4 in flight)."""
+    if task.index == 5:
         os.kill(os.getpid(), signal.SIGKILL)
     return run_task(task)
 
 
-def _die_once_on_index_1(task: Task):
-    if task.index == 1 and task.attempt == 0:
+def _die_once_on_index_5(task: Task):
+    if task.index == 5 and task.attempt == 0:
         os.kill(os.getpid(), signal.SIGKILL)
     return run_task(task)
 
 
 class _DeadlyPool(WorkerPool):
+    """The local pool, its workers running ``fn`` on each task; records what was sent."""
+
     def __init__(self, fn, workers):
         super().__init__(workers)
         self.fn = fn
+        self.sent: list[list[tuple[int, int]]] = []  # per submission: (index, attempt) of its tasks
 
-    def submit(self, task):
-        return self.executor.submit(self.fn, task)
+    def submit(self, tasks):
+        self.sent.append([(t.index, t.attempt) for t in tasks])
+        return self.executor.submit(run_tasks, tasks, self.fn)
 
 
-@pytest.mark.parametrize("fn, fails", [(_die_on_index_1, True), (_die_once_on_index_1, False)])
+@pytest.mark.parametrize("fn, fails", [(_die_on_index_5, True), (_die_once_on_index_5, False)])
 def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
-    problems = _problems()
+    problems = _many_problems()
     tasks = [Task(i, p.spec(), {}) for i, p in enumerate(problems)]
     pool = _DeadlyPool(fn, 2)
     try:
@@ -167,11 +177,49 @@ def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
         pool.close()
     assert sorted(out) == list(range(len(problems)))
     for i, o in out.items():
-        if i == 1 and fails:
+        if i == 5 and fails:
             assert o.x is None and "died twice" in o.error
             continue
         assert o.error is None
         np.testing.assert_array_equal(o.x, motionopt.solve(problems[i]).x)
+    first = next(c for c in pool.sent if (5, 0) in c)
+    assert len(first) > 1  # it died inside a chunk of several problems
+    for index, _ in first:  # ... and every problem of that chunk was retried alone
+        assert [(index, 1)] in pool.sent
+    assert [(5, 1)] in pool.sent
+
+
+def test_chunk_size_aims_at_task_seconds_and_keeps_every_slot_busy():
+    assert chunk_size(40, 4, None) == 1  # no solve time known yet
+    assert chunk_size(4, 4, 0.001) == 1  # no more ready problems than slots
+    assert chunk_size(36, 4, 0.05) == 4  # 0.2 s / 50 ms
+    assert chunk_size(36, 4, 0.001) == 9  # 200 wanted, 36 // 4 keeps a chunk for every slot
+    assert chunk_size(1000, 4, 1e-4) == MAX_CHUNK
+    assert chunk_size(1000, 4, 5.0) == 1  # long solves: one per task
+    assert TASK_SECONDS / 0.05 == 4
+
+
+class _RecordingExecutor(ThreadPoolExecutor):
+    """An executor that is not the local pool (as a Dask client's is), recording the chunks."""
+
+    def __init__(self):
+        super().__init__(max_workers=1)
+        self.chunks: list[list[int]] = []
+
+    def submit(self, fn, tasks, *args):
+        self.chunks.append([t.index for t in tasks])
+        return super().submit(fn, tasks, *args)
+
+
+def test_short_solves_go_in_chunks_with_the_serial_results():
+    problems = _many_problems()
+    serial = [motionopt.solve(p) for p in problems]
+    with _RecordingExecutor() as executor:
+        got = solve_many(_many_problems(), executor=executor)
+    assert max(len(c) for c in executor.chunks) > 1
+    assert sorted(i for c in executor.chunks for i in c) == list(range(len(problems)))  # each sent once
+    for a, b in zip(got, serial, strict=True):
+        _same(a, b)
 
 
 @pytest.fixture(scope="module")

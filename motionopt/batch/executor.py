@@ -3,11 +3,13 @@
 
 The parent keeps two tasks per worker slot in flight, submits problems in list order (a
 warm-started problem once its seed is solved, :mod:`motionopt.batch.warm`) and hands each
-:class:`~motionopt.batch.worker.Outcome` to a callback as it arrives. A task whose worker
-process dies (killed, out of memory) — or that was in flight in a local pool that broke — is
-retried once on its own, so that a second death is certainly its own; then it is recorded as
-failed with the reason. A local pool that breaks is replaced. Ctrl-C (``KeyboardInterrupt``)
-stops the local pool's workers at once and propagates.
+:class:`~motionopt.batch.worker.Outcome` to a callback as it arrives. Once solve times are
+known, short solves go in chunks of several problems per task (:func:`chunk_size`), so that
+the executor's cost per task is shared. A problem whose worker process dies (killed, out of
+memory) — or that was in flight in a local pool that broke — is retried once on its own, so
+that a second death is certainly its own; then it is recorded as failed with the reason. A
+local pool that breaks is replaced. Ctrl-C (``KeyboardInterrupt``) stops the local pool's
+workers at once and propagates.
 """
 
 from __future__ import annotations
@@ -15,16 +17,40 @@ from __future__ import annotations
 import heapq
 import multiprocessing
 import os
+import statistics
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any
 
-from .worker import Outcome, Task, init_worker, run_task
+from .worker import Outcome, Task, init_worker, run_tasks
 
-__all__ = ["WorkerPool", "execute"]
+__all__ = ["WorkerPool", "chunk_size", "execute"]
 
 QUEUED_PER_WORKER = 2  # tasks in flight per worker slot
+# Aim of one task's solving time [s] when solves are short. A task costs the executor a fixed
+# amount: ≈ 10 ms through a Dask LocalCluster whose workers are busy (40 limited talos solves of
+# ≈ 50 ms: 1.66 s in 40 tasks, 1.44 s in chunks of 4, against 1.28 s on the local pool), a few
+# hundred µs on the local pool. Dask's guidance is tasks of 100 ms or more.
+TASK_SECONDS = 0.2
+MAX_CHUNK = 16  # problems per task at most (a killed worker costs the retry of them all)
+RECENT_TIMES = 64  # solve times the chunk size is estimated from (the latest ones)
+
+
+def chunk_size(ready: int, slots: int, solve_seconds: float | None) -> int:
+    """Problems to send in the next task.
+
+    Args:
+        ready: problems ready to be submitted; slots: tasks kept in flight.
+        solve_seconds: a typical solve time so far [s] (``None`` before the first result).
+
+    About :data:`TASK_SECONDS` of solving per task (at most :data:`MAX_CHUNK` problems), but
+    never so many that fewer than one chunk per slot is left among the ready problems, so that
+    the last tasks are short and every worker stays busy to the end; 1 until a time is known.
+    """
+    if solve_seconds is None or solve_seconds <= 0.0 or ready <= slots:
+        return 1
+    return max(1, min(MAX_CHUNK, round(TASK_SECONDS / solve_seconds), ready // slots))
 
 
 class WorkerPool:
@@ -67,8 +93,9 @@ class WorkerPool:
                 return 1
         return QUEUED_PER_WORKER * max(1, int(getattr(self.executor, "_max_workers", 0) or self.workers))
 
-    def submit(self, task: Task) -> Future:
-        return self.executor.submit(run_task, task)
+    def submit(self, tasks: list[Task]) -> Future:
+        """Send a chunk of tasks to one worker; the future's result is their outcomes, in order."""
+        return self.executor.submit(run_tasks, tasks)
 
     def renew(self) -> bool:
         """Replace a broken local pool; ``False`` for a caller's executor."""
@@ -151,45 +178,59 @@ def execute(
         warm = None if s is None or warm_from is None else warm_from(i, outcomes[s])
         return Task(t.index, t.spec, t.options, warm, attempt)
 
-    in_flight: dict[Future, tuple[int, int]] = {}
+    in_flight: dict[Future, tuple[list[int], int]] = {}  # a task → (its chunk of indices, attempt)
     suspects: deque[int] = deque()  # their worker died once: each is retried alone
+    recent: deque[float] = deque(maxlen=RECENT_TIMES)  # the latest solve times [s]
+
+    def arrived(out: Outcome) -> None:
+        if out.error is None and isinstance(out.fields.get("time"), float):
+            recent.append(out.fields["time"])
+        finish(out)
+
+    def lost(chunk: list[int], attempt: int, reason: str) -> None:
+        """The chunk's worker died: each problem is retried alone once, then recorded as failed."""
+        for i in chunk:
+            if attempt == 0:
+                suspects.append(i)
+            else:
+                finish(Outcome(i, None, error=f"its worker process died twice ({reason})"))
+
+    def send(chunk: list[int], attempt: int) -> None:
+        fut = _submit(pool, [task_for(i, attempt) for i in chunk], finish)
+        if fut is not None:
+            in_flight[fut] = (chunk, attempt)
+
     try:
         while ready or in_flight or suspects:
             if suspects:
                 if not in_flight:
-                    i = suspects.popleft()
-                    fut = _submit(pool, task_for(i, 1), finish)
-                    if fut is not None:
-                        in_flight[fut] = (i, 1)
+                    send([suspects.popleft()], 1)
             else:
                 while ready and len(in_flight) < pool.slots:
-                    i = heapq.heappop(ready)
-                    fut = _submit(pool, task_for(i, 0), finish)
-                    if fut is not None:
-                        in_flight[fut] = (i, 0)
+                    k = chunk_size(len(ready), pool.slots, statistics.median(recent) if recent else None)
+                    send([heapq.heappop(ready) for _ in range(min(k, len(ready)))], 0)
             if not in_flight:
                 continue
             finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
             broken = False
             for fut in finished:
-                i, attempt = in_flight.pop(fut)
+                chunk, attempt = in_flight.pop(fut)
                 try:
-                    finish(fut.result())
+                    outs = fut.result()
                 except Exception as exc:  # the worker died (or the executor lost it)
                     broken = broken or type(exc).__name__ == "BrokenProcessPool"
-                    if attempt == 0:
-                        suspects.append(i)
-                    else:
-                        finish(Outcome(i, None, error=f"its worker process died twice ({_died(exc)})"))
+                    lost(chunk, attempt, _died(exc))
+                    continue
+                for out in outs:
+                    arrived(out)
             if broken:
                 for fut in list(in_flight):  # the rest of a broken pool's tasks died with it
-                    i, attempt = in_flight.pop(fut)
+                    chunk, attempt = in_flight.pop(fut)
                     if fut.done() and not fut.cancelled() and fut.exception() is None:
-                        finish(fut.result())
-                    elif attempt == 0:
-                        suspects.append(i)
+                        for out in fut.result():
+                            arrived(out)
                     else:
-                        finish(Outcome(i, None, error="its worker process died twice (BrokenProcessPool)"))
+                        lost(chunk, attempt, "BrokenProcessPool")
                 if not pool.renew():
                     for i in list(suspects) + sorted(ready):
                         finish(Outcome(i, None, error="the executor broke (a worker process died)"))
@@ -201,11 +242,12 @@ def execute(
     return outcomes
 
 
-def _submit(pool: WorkerPool, task: Task, finish: Callable[[Outcome], None]) -> Future | None:
+def _submit(pool: WorkerPool, tasks: list[Task], finish: Callable[[Outcome], None]) -> Future | None:
     try:
-        return pool.submit(task)
+        return pool.submit(tasks)
     except RuntimeError as exc:  # a broken or shut-down executor refuses new work
         if pool.renew():
-            return pool.submit(task)
-        finish(Outcome(task.index, None, error=f"the executor refused the task ({_died(exc)})"))
+            return pool.submit(tasks)
+        for task in tasks:
+            finish(Outcome(task.index, None, error=f"the executor refused the task ({_died(exc)})"))
         return None

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import signal
 import traceback
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from ..exceptions import MotionoptError
 
-__all__ = ["Outcome", "Task", "init_worker", "run_task", "worker_robot"]
+__all__ = ["Outcome", "Task", "init_worker", "run_task", "run_tasks", "worker_robot"]
 
 # the fields of a SolveResult a worker sends back beside x, jac and the history
 RESULT_FIELDS = (
@@ -153,3 +154,8 @@ def run_task(task: Task) -> Outcome:
         pid=os.getpid(),
     )
 
+
+def run_tasks(tasks: Sequence[Task], solve_one: Callable[[Task], Outcome] = run_task) -> list[Outcome]:
+    """Solve a chunk of tasks one after the other in this worker (one submission, one reply):
+    short solves then share the executor's cost per task (≈ 10 ms through a Dask scheduler)."""
+    return [solve_one(task) for task in tasks]
