@@ -8,9 +8,12 @@ Every timed run is one ``solve_many`` call (pool start-up included). Phase 1 tim
 pool alone (1 and 2 workers, and warm starts), interleaved and repeated; phase 2 starts a Dask
 LocalCluster (2 worker processes, outside the timings, as a user's cluster would be) and times
 Dask against the 2-worker pool, interleaved, both while the cluster runs (its idle processes
-take CPU from the pool too). Medians are compared; the load average is printed because on a
-shared 2-core machine other processes take cores from the second worker. Every result is
-checked bit for bit against the serial in-process solve.
+take CPU from the pool too). Medians are compared, and the ratios within each round (the runs
+of a round see the same machine; this one's speed drifts by up to 40 % over seconds). The sum
+of the solves' own times separates what the machine loses with two solves at once from the
+pool's own cost. The load average is printed because on a shared 2-core machine other
+processes take cores from the second worker. Every result is checked bit for bit against the
+serial in-process solve.
 """
 
 from __future__ import annotations
@@ -66,15 +69,18 @@ def main() -> int:
                                     "pool 2 workers, beside the Dask cluster": [], "dask 2 workers": []}  # fmt: skip
     warm = None
     loads = []
+    solving: dict[str, list[float]] = {"pool 1 worker": [], "pool 2 workers": []}  # Σ of the solves' own times [s]
     # phase 1: the process pool alone (a running Dask cluster, even idle, takes CPU from it)
     for _ in range(args.repeats):
         loads.append(os.getloadavg()[0])
         t, res = _timed(lambda: motionopt.solve_many(tables, workers=1, **options))
         assert _identical(res, serial)
         runs["pool 1 worker"].append(t)
+        solving["pool 1 worker"].append(sum(r.time for r in res))
         t, res = _timed(lambda: motionopt.solve_many(tables, workers=2, **options))
         assert _identical(res, serial)
         runs["pool 2 workers"].append(t)
+        solving["pool 2 workers"].append(sum(r.time for r in res))
         t, warm = _timed(lambda: motionopt.solve_many(tables, workers=2, warm_start="nearest", **options))
         runs["pool 2 workers, warm start"].append(t)
     # phase 2: Dask against the pool, both while the cluster runs
@@ -106,12 +112,21 @@ def main() -> int:
     for k, v in runs.items():
         if v:
             print(f"| {k} | {med[k]:.2f} | {best[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
+    paired = [a / b for a, b in zip(runs["pool 1 worker"], runs["pool 2 workers"], strict=True)]
     print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x (medians), "
-          f"{best['pool 1 worker'] / best['pool 2 workers']:.2f}x (best runs)")
+          f"{best['pool 1 worker'] / best['pool 2 workers']:.2f}x (best runs), "
+          f"{statistics.median(paired):.2f}x (median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in paired)})")
+    one, two = (statistics.median(solving[k]) for k in ("pool 1 worker", "pool 2 workers"))
+    print(f"the solves' own times, summed (medians): {one:.2f} s with 1 worker, {two:.2f} s with 2 — each solve "
+          f"{100 * (two / one - 1):.0f} % slower while two run at once (the machine), so at most {2 * one / two:.2f}x; "
+          f"the pool's own cost (wall − Σ solve / workers): {med['pool 1 worker'] - one:.2f} s with 1 worker, "
+          f"{med['pool 2 workers'] - two / 2:.2f} s with 2")
     if "dask 2 workers" in med:
         beside = "pool 2 workers, beside the Dask cluster"
+        paired = [a / b for a, b in zip(runs["dask 2 workers"], runs[beside], strict=True)]
         print(f"dask 2 workers / pool 2 workers (both beside the cluster): {med['dask 2 workers'] / med[beside]:.2f}x "
-              f"(medians), {best['dask 2 workers'] / best[beside]:.2f}x (best runs)")
+              f"(medians), {best['dask 2 workers'] / best[beside]:.2f}x (best runs), {statistics.median(paired):.2f}x "
+              f"(median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in paired)})")
     print("results of every pool and dask run identical (bit for bit) to the serial solves: yes")
     cold_it = np.array([r.nit for r in serial], dtype=float)
     warm_it = np.array([r.nit for r in warm], dtype=float)
