@@ -141,7 +141,8 @@ def test_worker_robot_is_the_process_memo_that_unpickling_uses(monkeypatch):
 
 
 def _die_on_index_5(task: Task):
-    """A task function whose worker process is killed (SIGKILL) while it runs problem 5 (in the first chunk of several: 16 problems, 4 in flight)."""
+    """A task function whose worker process is killed (SIGKILL) while it runs problem 5, which
+    goes in the first chunk of several (16 problems, 4 tasks in flight)."""
     if task.index == 5:
         os.kill(os.getpid(), signal.SIGKILL)
     return run_task(task)
