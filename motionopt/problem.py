@@ -38,7 +38,7 @@ from .spec import (
     TF,
     ProblemSpec,
 )
-from .spline import SplineBasis
+from .spline import spline_basis
 from .via import check_via
 
 __all__ = ["MotionProblem", "ProblemEvaluation", "Trajectory"]
@@ -188,7 +188,7 @@ class MotionProblem:
             raise MotionoptError(f"hessian must be 'exact' or 'gauss-newton', got {hessian!r}")
         self.hessian_kind = hessian
         self.allow_outside_limits = bool(allow_outside_limits)
-        self.basis = SplineBasis(self.m, self.degree, self.tf, self.quadrature)
+        self.basis = spline_basis(self.m, self.degree, self.tf, self.quadrature)
         self.free = np.arange(fixed_each_end, self.m - fixed_each_end)
         self._fixed = np.ones(self.m, dtype=bool)
         self._fixed[self.free] = False

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionopt.spline import SplineBasis
+from motionopt.spline import SplineBasis, spline_basis
 
 CASES = [  # (m, degree, tf, quadrature)
     (9, 3, 1.0, 10),
@@ -209,3 +209,14 @@ def test_matches_scipy_bspline_and_its_derivatives_at_times_and_knots(basis):
     for nu, ours in enumerate(basis.evaluate(t)):
         ref = np.zeros_like(ours) if nu > basis.degree else (spline if nu == 0 else spline.derivative(nu))(t)
         np.testing.assert_allclose(ours, np.nan_to_num(ref), rtol=0, atol=1e-12 / spacing**nu)
+
+
+def test_problems_with_the_same_grid_share_one_basis_equal_to_a_fresh_one():
+    from helpers import lift
+
+    a, b, c = lift(qf=[0.1, 0.2]), lift(qf=[-0.3, 0.4]), lift(qf=[0.1, 0.2], tf=1.7)
+    assert a.basis is b.basis and c.basis is not a.basis  # shared only where (m, degree, tf, quadrature) agree
+    fresh = SplineBasis(c.m, c.degree, c.tf, c.quadrature)
+    for name in ("knots", "nodes", "node_weights", "B", "dB", "ddB", "local"):
+        np.testing.assert_array_equal(getattr(c.basis, name), getattr(fresh, name))
+    assert spline_basis(c.m, c.degree, 1.7, c.quadrature).tf == 1.7
