@@ -69,8 +69,9 @@ def test_limits_table_and_via_in_a_problem_file(tmp_path):
         + '\n[[via]]\nt = 0.75\nq = { arm_left_2_joint = 0.4 }\n'
     )
     out = tmp_path / "r.json"
-    proc = run("optimize", f, "-o", out, "--quiet")
+    proc = run("optimize", f, "-o", out)
     assert "via points: 1" in proc.stdout
+    assert "(before the solve moves the start onto the via points)" in proc.stdout  # its J is the guess's
     back = load_result(out)
     s = back.sample([0.75])
     assert s.q[0, 0] == pytest.approx(0.4, abs=1e-8)

@@ -41,7 +41,9 @@ def optimize(args) -> int:
 
         check_feasible(problem, problem.limits)
     if not args.quiet:
-        print(f"{problem}; J at the start = {problem.cost(problem.initial_guess() if x0 is None else x0):.8g}")
+        start = problem.cost(problem.initial_guess() if x0 is None else x0)
+        moved = " (before the solve moves the start onto the via points)" if problem.via else ""
+        print(f"{problem}; J at the start = {start:.8g}{moved}")
         if options.starts > 1:
             print(f"solving from {options.starts} starts in parallel (seed {options.seed}); the best is kept")
     progress = Progress(args.quiet, constrained=problem.constrained)
