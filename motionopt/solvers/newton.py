@@ -61,9 +61,7 @@ def newton_direction(H: np.ndarray, g: np.ndarray, bandwidth: int | None = None)
             return -scipy.linalg.cho_solve_banded((c, True), g, check_finite=False), False
     except np.linalg.LinAlgError:
         pass
-    # LAPACK's divide-and-conquer driver (dsyevd) through scipy: 2× faster here than numpy.linalg.eigh
-    # on the 35 × 35 Hessian of the 7-dof problem (≈ 0.11 against 0.24 ms, 9 of 14 iterations)
-    w, U = scipy.linalg.eigh(H, check_finite=False, driver="evd")
+    w, U = np.linalg.eigh(H)
     scale = float(np.max(np.abs(w))) if w.size else 1.0
     w = np.maximum(np.abs(w), max(1e-6 * scale, np.finfo(float).tiny))
     return -U @ ((U.T @ g) / w), True
