@@ -190,6 +190,39 @@ def test_a_killed_worker_is_retried_once_then_recorded(fn, fails):
     assert [(5, 1)] in pool.sent
 
 
+class _CallersDeadlyPool(WorkerPool):
+    """A caller's process pool (not replaced when it breaks), its workers running ``fn``."""
+
+    def __init__(self, fn):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        super().__init__(executor=ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")))
+        self.fn = fn
+
+    def submit(self, tasks):
+        return self.executor.submit(run_tasks, tasks, self.fn)
+
+
+def _die_on_index_0(task: Task):
+    if task.index == 0:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return run_task(task)
+
+
+def test_a_broken_callers_executor_records_every_problem_left_even_those_seeded_by_failures():
+    problems = _problems()
+    tasks = [Task(i, p.spec(), {}) for i, p in enumerate(problems)]
+    seeds = [None] + list(range(len(problems) - 1))  # a chain: each problem waits for the one before
+    pool = _CallersDeadlyPool(_die_on_index_0)
+    try:
+        out = execute(tasks, pool, seeds=seeds, warm_from=lambda i, seed: None)
+    finally:
+        pool.executor.shutdown(wait=False, cancel_futures=True)
+    assert sorted(out) == list(range(len(problems)))  # none left waiting for a seed that failed
+    assert all(o.x is None and "broke" in o.error for o in out.values())
+
+
 def test_chunk_size_aims_at_task_seconds_and_keeps_every_slot_busy():
     assert chunk_size(40, 4, None) == 1  # no solve time known yet
     assert chunk_size(4, 4, 0.001) == 1  # no more ready problems than slots

@@ -232,10 +232,14 @@ def execute(
                     else:
                         lost(chunk, attempt, "BrokenProcessPool")
                 if not pool.renew():
-                    for i in list(suspects) + sorted(ready):
-                        finish(Outcome(i, None, error="the executor broke (a worker process died)"))
-                    suspects.clear()
-                    ready.clear()
+                    # a caller's executor that broke: every problem left fails, including those that
+                    # become ready as their seeds fail here (finish places a failed seed's children)
+                    while suspects or ready:
+                        left = list(suspects) + sorted(ready)
+                        suspects.clear()
+                        ready.clear()
+                        for i in left:
+                            finish(Outcome(i, None, error="the executor broke (a worker process died)"))
     finally:
         for fut in in_flight:
             fut.cancel()
