@@ -15,6 +15,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from ..constraints import LinearConstraints, TorqueConstraints, scatter_blocks
+from .newton import banded_cholesky, to_banded
 
 __all__ = ["RowJacobian", "RowSystem", "factorize", "reset_slacks"]
 
@@ -134,21 +135,14 @@ def factorize(K: np.ndarray, bandwidth: int, scale: float, last: float):
     IPOPT's inertia correction tries (Wächter & Biegler 2006, §3.1): δ = 0 first, then 1e-4
     (or a third of ``last``, the last nonzero δ) and up by ×100 (×8 after a shift) until the
     matrix is positive definite. ``solve(rhs)`` applies its inverse."""
-    n = K.shape[0]
-    bw = min(bandwidth, n - 1)
-    ab = np.zeros((bw + 1, n))
-    for k in range(bw + 1):
-        ab[k, : n - k] = np.diagonal(K, -k)
+    ab = to_banded(K, min(bandwidth, K.shape[0] - 1))
     delta = 0.0
     while True:
         if delta:
             ab[0] = np.diagonal(K) + delta * scale
-        try:
-            c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
-            if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
-                return (lambda rhs, c=c: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), delta
-        except np.linalg.LinAlgError:
-            pass
+        c = banded_cholesky(ab)
+        if c is not None:
+            return (lambda rhs, c=c: scipy.linalg.cho_solve_banded((c, True), rhs, check_finite=False)), delta
         if delta == 0.0:
             delta = 1e-4 if last == 0.0 else max(1e-20, last / 3)
         else:

@@ -14,7 +14,7 @@ from .driver import Direction, Stop
 from .objective import Objective
 from .result import NOT_FINITE, status_message
 
-__all__ = ["Newton", "newton_direction", "to_banded"]
+__all__ = ["Newton", "banded_cholesky", "newton_direction", "to_banded"]
 
 
 @functools.lru_cache(maxsize=32)
@@ -33,6 +33,19 @@ def to_banded(H: np.ndarray, bandwidth: int) -> np.ndarray:
     ab = np.zeros((bandwidth + 1, n))
     ab.reshape(-1)[target] = np.ascontiguousarray(H).reshape(-1)[source]
     return ab
+
+
+def banded_cholesky(ab: np.ndarray) -> np.ndarray | None:
+    """The lower banded Cholesky factor of the matrix in lower band storage ``ab``
+    (:func:`to_banded`), or ``None`` where it is not numerically positive definite (the
+    factorization fails, or a pivot is below 1e-12 of the largest)."""
+    try:
+        c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
+    if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
+        return c
+    return None
 
 
 def newton_direction(H: np.ndarray, g: np.ndarray, bandwidth: int | None = None) -> tuple[np.ndarray, bool]:
@@ -54,13 +67,9 @@ def newton_direction(H: np.ndarray, g: np.ndarray, bandwidth: int | None = None)
     """
     size = H.shape[0]
     bw = size - 1 if bandwidth is None else min(bandwidth, size - 1)
-    ab = to_banded(H, bw)
-    try:
-        c = scipy.linalg.cholesky_banded(ab, lower=True, check_finite=False)
-        if np.all(np.isfinite(c)) and np.min(c[0]) > 1e-12 * max(1.0, np.max(c[0])):
-            return -scipy.linalg.cho_solve_banded((c, True), g, check_finite=False), False
-    except np.linalg.LinAlgError:
-        pass
+    c = banded_cholesky(to_banded(H, bw))
+    if c is not None:
+        return -scipy.linalg.cho_solve_banded((c, True), g, check_finite=False), False
     w, U = np.linalg.eigh(H)
     scale = float(np.max(np.abs(w))) if w.size else 1.0
     w = np.maximum(np.abs(w), max(1e-6 * scale, np.finfo(float).tiny))

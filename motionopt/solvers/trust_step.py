@@ -21,7 +21,7 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.blas import dsbmv
 
-from .newton import to_banded
+from .newton import banded_cholesky, to_banded
 
 __all__ = ["TrustRegionStep", "banded_matvec", "solve_trust_region_subproblem", "to_banded"]
 
@@ -57,14 +57,7 @@ class TrustRegionStep:
 def _cholesky(ab: np.ndarray, shift: float):
     a = ab.copy()
     a[0] += shift
-    try:
-        c = scipy.linalg.cholesky_banded(a, lower=True, check_finite=False)
-    except np.linalg.LinAlgError:
-        return None
-    d = c[0]
-    if not (np.all(np.isfinite(c)) and np.min(d) > 1e-12 * max(1.0, float(np.max(d)))):
-        return None
-    return c
+    return banded_cholesky(a)
 
 
 def _solve(c: np.ndarray, g: np.ndarray) -> np.ndarray:
