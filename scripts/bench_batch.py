@@ -50,6 +50,12 @@ def _identical(a, b) -> bool:
     )
 
 
+def _per_round(a: list[float], b: list[float]) -> str:
+    """The median of the ratios a/b within each round, and the ratios."""
+    ratios = [x / y for x, y in zip(a, b, strict=True)]
+    return f"{statistics.median(ratios):.2f}x (median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in ratios)})"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -112,10 +118,9 @@ def main() -> int:
     for k, v in runs.items():
         if v:
             print(f"| {k} | {med[k]:.2f} | {best[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} |")
-    paired = [a / b for a, b in zip(runs["pool 1 worker"], runs["pool 2 workers"], strict=True)]
     print(f"\nspeed-up, 2 workers over 1: {med['pool 1 worker'] / med['pool 2 workers']:.2f}x (medians), "
           f"{best['pool 1 worker'] / best['pool 2 workers']:.2f}x (best runs), "
-          f"{statistics.median(paired):.2f}x (median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in paired)})")
+          f"{_per_round(runs['pool 1 worker'], runs['pool 2 workers'])}")
     one, two = (statistics.median(solving[k]) for k in ("pool 1 worker", "pool 2 workers"))
     print(f"the solves' own times, summed (medians): {one:.2f} s with 1 worker, {two:.2f} s with 2 — each solve "
           f"{100 * (two / one - 1):.0f} % slower while two run at once (the machine), so at most {2 * one / two:.2f}x; "
@@ -123,10 +128,9 @@ def main() -> int:
           f"{med['pool 2 workers'] - two / 2:.2f} s with 2")
     if "dask 2 workers" in med:
         beside = "pool 2 workers, beside the Dask cluster"
-        paired = [a / b for a, b in zip(runs["dask 2 workers"], runs[beside], strict=True)]
         print(f"dask 2 workers / pool 2 workers (both beside the cluster): {med['dask 2 workers'] / med[beside]:.2f}x "
-              f"(medians), {best['dask 2 workers'] / best[beside]:.2f}x (best runs), {statistics.median(paired):.2f}x "
-              f"(median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in paired)})")
+              f"(medians), {best['dask 2 workers'] / best[beside]:.2f}x (best runs), "
+              f"{_per_round(runs['dask 2 workers'], runs[beside])}")
     print("results of every pool and dask run identical (bit for bit) to the serial solves: yes")
     cold_it = np.array([r.nit for r in serial], dtype=float)
     warm_it = np.array([r.nit for r in warm], dtype=float)

@@ -178,8 +178,10 @@ def banded_hessian(dtau, beta, node_weights, weights, blocks, m: int, quadrature
 
     N, n = dtau.shape[:2]
     exact = blocks is not None
-    z = np.zeros((N, n, n))
-    qq, vv, qv, aq = (_arg(b) for b in blocks) if exact else (z, z, z, z)
+    if exact:
+        qq, vv, qv, aq = (_arg(b) for b in blocks)
+    else:  # typed placeholders the kernel does not read
+        qq = vv = qv = aq = np.zeros((N, n, n))
     beta = _arg(beta)
     T, TW = _call(span_rows_kernel, _arg(dtau), beta, _arg(node_weights), _arg(weights), int(quadrature))
     gauss_newton = np.matmul(TW.transpose(0, 2, 1), T)  # Σ_k w_k T_kᵀ W T_k per span

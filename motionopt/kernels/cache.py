@@ -29,7 +29,7 @@ __all__ = ["COMPILE_SECONDS", "cache_is_warm", "drop_stale", "ensure_compiled", 
 
 STAMP = "motionopt-kernels.sha256"  # the digest of the sources the cache entries beside it were built from
 
-COMPILE_SECONDS = 20  # cold compile of all kernels: 16.5–18.7 s wall here, quiet machine (docs/BENCHMARKS.md)
+COMPILE_SECONDS = 20  # cold compile of all kernels: 17.2–20.5 s wall here, quiet machine (docs/BENCHMARKS.md)
 _state = {"ready": False, "compiled": False, "seconds": 0.0}
 
 
