@@ -31,7 +31,15 @@ from .io_utils import atomic_write_bytes, atomic_write_text
 from .limit_report import limits_report
 from .spec import NPZ_MAX_SAMPLES, NPZ_RATE
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "npz_samples", "result_to_dict", "save_result", "trajectory_path"]
+__all__ = [
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "npz_samples",
+    "result_to_dict",
+    "result_trajectory",
+    "save_result",
+    "trajectory_path",
+]
 
 SCHEMA = "motionopt-result"
 SCHEMA_VERSION = 1
@@ -41,6 +49,13 @@ def npz_samples(tf: float) -> int:
     """Samples of the NPZ trajectory of a motion of ``tf`` seconds: round(100·tf) + 1 (100 Hz),
     at least 2 and at most 100 001."""
     return max(2, min(NPZ_MAX_SAMPLES, round(min(tf, 1e6) * NPZ_RATE) + 1))
+
+
+def result_trajectory(result):
+    """The motion of a result as its NPZ holds it: a :class:`~motionopt.problem.Trajectory`
+    sampled at :func:`npz_samples` evenly spaced instants from 0 to tf."""
+    p = result.problem
+    return p.sample(result.x, npz_samples(p.tf))
 
 
 def _options(result) -> dict:
@@ -110,12 +125,15 @@ def _minima(result) -> dict:
     return {"starts": result.starts, "minima": [{k: m[k] for k in keep} for m in minima]}
 
 
-def save_result(result, path: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``path`` (JSON) and :func:`trajectory_path` (NPZ); returns both paths."""
+def save_result(result, path: str | os.PathLike, trajectory=None) -> tuple[Path, Path]:
+    """Write ``path`` (JSON) and :func:`trajectory_path` (NPZ); returns both paths.
+
+    ``trajectory``: :func:`result_trajectory` of the result where it is already computed (a
+    batch's worker process samples it, so that the process writing the files runs no dynamics)."""
     path = Path(path)
     doc = json.dumps(result_to_dict(result, path), indent=1, allow_nan=True)
     p = result.problem
-    traj = p.sample(result.x, npz_samples(p.tf))
+    traj = result_trajectory(result) if trajectory is None else trajectory
     buf = io.BytesIO()
     locked = dict(p.robot.locked)  # joints fixed at load time: their names and values [rad or m]
     np.savez(

@@ -48,6 +48,50 @@ def test_solve_many_equals_serial_solves_in_order():
         assert a.problem.qf.tolist() == b.problem.qf.tolist()  # in the order given
 
 
+LIMITED = {"torque": {"shoulder": 16.0, "elbow": 6.0}}  # the lift in 1 s: both limits bind
+
+
+def _same_value(a, b, where: str) -> None:
+    """a == b, recursively through dicts, lists and arrays (arrays bit for bit)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), where
+        for k in a:
+            _same_value(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert type(a) is type(b) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            _same_value(x, y, f"{where}[{k}]")
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    elif hasattr(a, "to_dict"):
+        _same_value(a.to_dict(), b.to_dict(), where)
+    else:
+        assert a == b or (a != a and b != b), f"{where}: {a!r} != {b!r}"
+
+
+@pytest.mark.parametrize("problem, options", [
+    (lambda: lift(tf=1.0, limits=LIMITED), {}),
+    (lambda: lift(), {"starts": 3}),
+], ids=["limited", "multi-start"])  # fmt: skip
+def test_solve_many_returns_every_field_of_the_serial_solve(problem, options):
+    """A limited solve's active limits, KKT residual, limit use and multipliers, and a multi-start's
+    minima, come back from the worker as solve() returns them (only the times differ)."""
+    serial = motionopt.solve(problem(), **options)
+    (got,) = solve_many([problem()], workers=1, **options)
+    assert set(got) == set(serial)
+    if options == {}:
+        assert {a["kind"] for a in serial.active} == {"torque"}  # the case shows the limits' fields
+    for key in sorted(set(serial) - {"problem", "time"}):
+        if key == "history":
+            _same_value({k: v for k, v in got.history.items() if k != "time"},
+                        {k: v for k, v in serial.history.items() if k != "time"}, key)  # fmt: skip
+        elif key == "minima":
+            _same_value([{k: v for k, v in m.items() if k != "time"} for m in got.minima],
+                        [{k: v for k, v in m.items() if k != "time"} for m in serial.minima], key)  # fmt: skip
+        else:
+            _same_value(got[key], serial[key], key)
+
+
 def test_solve_many_takes_tables_and_options():
     table = read_problem_file(LIFT)
     table.pop("solver")

@@ -3,6 +3,7 @@ worker or the whole run is killed (real subprocesses and signals)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -259,3 +260,38 @@ def test_load_dataset_samples_the_motions(reference):
     ds_fine = load_dataset(ref, samples=2001)
     J = [0.5 * np.trapezoid((ds_fine.tau[k] ** 2).sum(axis=1), ds_fine.t[k]) for k in range(3)]
     np.testing.assert_allclose(J, ds.index["J"][:3], rtol=1e-4)
+
+
+def test_a_batch_writes_the_result_files_a_serial_solve_writes(tmp_path):
+    """Each result file of a batch (the JSON and its NPZ) holds what ``solve(problem).save()``
+    writes, times aside: the worker sends back every field of its result (a limited solve's active
+    limits, limit use and multipliers) and the sampled motion, which the batch writes as they are."""
+    from motionopt.batch.run import run_batch
+    from motionopt.batch.worker import build_problem
+    from motionopt.solvers import solve
+
+    base = (ROOT / LIFT).read_text(encoding="utf-8").replace("limits = false", "")
+    urdf = ROOT / "robots" / "two_link_planar.urdf"
+    base = base.replace('"two_link_planar.urdf"', f'"{urdf}"') + "\n[limits.torque]\nshoulder = 16.0\nelbow = 6.0\n"
+    (tmp_path / "base.toml").write_text(base, encoding="utf-8")
+    batch_file = tmp_path / "batch.toml"
+    batch_file.write_text('problem = "base.toml"\n[[problems]]\ntf = 1.0\n[[problems]]\ntf = 1.2\n', encoding="utf-8")
+    batch = read_batch(batch_file)
+    report = run_batch(batch, tmp_path / "out", workers=1, warm_start="none", quiet=True)
+    assert report.solved == 2 and report.failed == 0
+    for item in batch.items:
+        got = tmp_path / "out" / "results" / f"{item.id}.json"
+        want = tmp_path / "serial" / "results" / f"{item.id}.json"  # at the same depth: the same relative URDF path
+        result = solve(build_problem(item.table), **batch.solver)
+        want.parent.mkdir(parents=True, exist_ok=True)
+        result.save(want)
+        a, b = (json.loads(p.read_text(encoding="utf-8")) for p in (got, want))
+        assert a["limits"]["active"] and a["limits"]["active"] == b["limits"]["active"]
+        for doc in (a, b):
+            doc.pop("time")
+            doc["history"].pop("time")
+        assert a == b
+        with np.load(got.with_suffix(".npz")) as x, np.load(want.with_suffix(".npz")) as y:
+            assert sorted(x.files) == sorted(y.files)
+            for name in x.files:
+                np.testing.assert_array_equal(x[name], y[name], err_msg=name)

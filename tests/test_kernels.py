@@ -193,6 +193,22 @@ def test_compile_notice_is_one_line_once(monkeypatch, capsys) -> None:
     assert capsys.readouterr().err == ""
 
 
+def test_load_all_loads_every_kernel_once_even_after_a_lazy_start(monkeypatch) -> None:
+    """A process that made the kernels ready lazily (warm cache, nothing loaded) still loads them
+    all when asked (as before forking workers), once; a plain call then loads nothing."""
+    calls = []
+    monkeypatch.setattr(kcache, "_call_all", lambda: calls.append(1))
+    monkeypatch.setattr(kcache, "cache_is_warm", lambda: True)
+    for key, value in (("ready", False), ("loaded", False), ("compiled", False)):
+        monkeypatch.setitem(kcache._state, key, value)
+    kcache.ensure_compiled()
+    assert calls == [] and kcache.status()["ready"] and not kcache.status()["loaded"]
+    kcache.ensure_compiled(load_all=True)
+    kcache.ensure_compiled(load_all=True)
+    kcache.ensure_compiled()
+    assert calls == [1] and kcache.status()["loaded"]
+
+
 def test_cache_is_warm_after_compiling() -> None:
     kcache.ensure_compiled(load_all=True)
     assert kcache.cache_is_warm()

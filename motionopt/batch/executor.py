@@ -14,6 +14,7 @@ workers at once and propagates.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import multiprocessing
 import os
@@ -69,7 +70,17 @@ class WorkerPool:
         self._slots: int | None = None
 
     def _new(self) -> ProcessPoolExecutor:
-        ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+        import threadpoolctl  # noqa: F401  (init_worker's: imported here, forked workers inherit it)
+
+        from ..kernels import ensure_compiled
+
+        fork = "fork" in multiprocessing.get_all_start_methods()
+        # Forked workers start with what this process holds: every kernel is loaded here, once per
+        # process, instead of in each worker of each pool (≈ 0.4 s; a worker whose first task waits
+        # for a warm-start seed would load them only then). Spawned workers load them as they
+        # start (init_worker); here a cold cache is compiled once for all of them.
+        ensure_compiled(load_all=fork)
+        ctx = multiprocessing.get_context("fork" if fork else "spawn")
         return ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=init_worker)
 
     @property
@@ -174,9 +185,9 @@ def execute(
             place(child, out.index)
 
     def task_for(i: int, attempt: int) -> Task:
-        t, s = by_index[i], resolved[i]
+        s = resolved[i]
         warm = None if s is None or warm_from is None else warm_from(i, outcomes[s])
-        return Task(t.index, t.spec, t.options, warm, attempt)
+        return dataclasses.replace(by_index[i], warm=warm, attempt=attempt)
 
     in_flight: dict[Future, tuple[list[int], int]] = {}  # a task → (its chunk of indices, attempt)
     suspects: deque[int] = deque()  # their worker died once: each is retried alone

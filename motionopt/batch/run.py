@@ -12,6 +12,7 @@ from typing import Any
 
 from ..exceptions import MotionoptError
 from ..io_utils import atomic_write_text
+from ..resultfile import save_result
 from ..spec import BATCH_WARM_START
 from .config import Batch
 from .dataset import (
@@ -147,7 +148,7 @@ def run_batch(
             counts["failed"] += 1
         else:
             result = outcome_to_result(out, problems[out.index])
-            result.save(result_path(outdir, it.id))
+            save_result(result, result_path(outdir, it.id), trajectory=out.trajectory)
             records[out.index] = {"J": result.fun, "status": int(result.status), "iterations": int(result.nit),
                                   "time": float(result.time), "message": result.message}  # fmt: skip
             counts["solved"] += 1
@@ -160,7 +161,7 @@ def run_batch(
         if i not in records:
             on_outcome(Outcome(i, None, error=reason))
             done[i] = Outcome(i, None, error=reason)
-    tasks = [None if i in done else Task(i, it.table, options) for i, it in enumerate(items)]
+    tasks = [None if i in done else Task(i, it.table, options, trajectory=True) for i, it in enumerate(items)]
 
     def warm_from(i: int, seed: Outcome):
         s = problems[seed.index]

@@ -23,11 +23,7 @@ from ..exceptions import MotionoptError
 
 __all__ = ["Outcome", "Task", "init_worker", "run_task", "run_tasks", "worker_robot"]
 
-# the fields of a SolveResult a worker sends back beside x, jac and the history
-RESULT_FIELDS = (
-    "fun", "grad_norm", "nit", "nfev", "njev", "nhev", "success", "status", "message",
-    "method", "line_search", "tol", "options", "time", "interrupted",
-)  # fmt: skip
+SENT_APART = ("x", "jac", "history", "problem")  # of a SolveResult; the problem is rebuilt where it arrives
 
 
 @dataclass(frozen=True)
@@ -41,6 +37,9 @@ class Task:
         warm: ``None`` (the problem's own initial guess) or ``(P, q0, qf)``: the control points
             ``(m, nv)`` of a solved neighbour and its end configurations ``(nv,)`` [rad or m].
         attempt: 0 for the first run, 1 for the retry after a worker died (keeps Dask's task keys apart).
+        trajectory: also sample the solved motion as a result file's NPZ holds it
+            (:func:`~motionopt.resultfile.result_trajectory`), so that the process writing the
+            files runs no dynamics.
     """
 
     index: int
@@ -48,14 +47,19 @@ class Task:
     options: dict[str, Any]
     warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     attempt: int = 0
+    trajectory: bool = False
 
 
 @dataclass
 class Outcome:
     """What a worker sends back for a :class:`Task`.
 
-    ``error`` is ``None`` when the solver ran (converged or not: see ``fields["success"]``);
-    otherwise it is the one-line reason the problem could not be solved (``x`` is ``None``).
+    ``fields`` holds every field of the :class:`~motionopt.solvers.SolveResult` but those of
+    :data:`SENT_APART` (``fun, nit, status, …``; a limited solve's ``active, kkt, limit_use,
+    multipliers``; a multi-start's ``minima``). ``error`` is ``None`` when the solver ran
+    (converged or not: see ``fields["success"]``); otherwise it is the one-line reason the
+    problem could not be solved (``x`` is ``None``). ``trajectory``: the sampled motion, when
+    the task asked for it.
     """
 
     index: int
@@ -66,6 +70,7 @@ class Outcome:
     error: str | None = None
     warm_started: bool = False
     pid: int = 0
+    trajectory: Any = None
 
 
 _WORKER_READY = False
@@ -73,8 +78,9 @@ _WORKER_READY = False
 
 def init_worker(ignore_sigint: bool = True) -> None:
     """Set up a worker process once: BLAS single-threaded (the matrices are small and the
-    cores are taken by the other workers) and, in a local pool, Ctrl-C left to the parent,
-    which stops the pool itself (SIGTERM then simply ends a worker)."""
+    cores are taken by the other workers), every kernel loaded (a no-op in a worker forked
+    from a process that holds them) and, in a local pool, Ctrl-C left to the parent, which
+    stops the pool itself (SIGTERM then simply ends a worker)."""
     global _WORKER_READY
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -87,6 +93,9 @@ def init_worker(ignore_sigint: bool = True) -> None:
 
     threadpool_limits(limits=1)  # process-wide, for the life of the worker
     undo_small_malloc_trim()
+    from ..kernels import ensure_compiled
+
+    ensure_compiled(quiet=True, load_all=True)
     _WORKER_READY = True
 
 
@@ -132,12 +141,14 @@ def run_task(task: Task) -> Outcome:
     """Solve one task (the function the executor runs; top-level, so it pickles)."""
     init_worker(ignore_sigint=False)
     from ..resample import warm_start_x
+    from ..resultfile import result_trajectory
     from ..solvers import solve
 
     try:
         problem = build_problem(task.spec)
         x0 = None if task.warm is None else warm_start_x(problem, *task.warm)
         result = solve(problem, x0=x0, **task.options)
+        trajectory = result_trajectory(result) if task.trajectory else None
     except MotionoptError as exc:
         return Outcome(task.index, None, error=str(exc), pid=os.getpid())
     except Exception as exc:  # a bug must not stop a batch of thousands: record it with its place
@@ -148,10 +159,11 @@ def run_task(task: Task) -> Outcome:
         task.index,
         np.asarray(result.x, dtype=float),
         jac=None if result.jac is None else np.asarray(result.jac, dtype=float),
-        fields={k: result[k] for k in RESULT_FIELDS if k in result},
+        fields={k: v for k, v in result.items() if k not in SENT_APART},
         history=result.history,
         warm_started=x0 is not None,
         pid=os.getpid(),
+        trajectory=trajectory,
     )
 
 

@@ -30,7 +30,7 @@ __all__ = ["COMPILE_SECONDS", "cache_is_warm", "drop_stale", "ensure_compiled", 
 STAMP = "motionopt-kernels.sha256"  # the digest of the sources the cache entries beside it were built from
 
 COMPILE_SECONDS = 20  # cold compile of all kernels: 17.2–20.5 s wall here, quiet machine (docs/BENCHMARKS.md)
-_state = {"ready": False, "compiled": False, "seconds": 0.0}
+_state = {"ready": False, "loaded": False, "compiled": False, "seconds": 0.0}
 
 
 def kernels() -> list:
@@ -134,22 +134,26 @@ def ensure_compiled(quiet: bool = False, load_all: bool = False) -> None:
     With a warm cache nothing is loaded here: each kernel loads from the cache on its first
     call (a CLI run needs about half of them). Otherwise one line on stderr says that the
     kernels compile, and all of them are compiled now, once. ``load_all`` loads (or compiles)
-    every kernel in any case.
+    every kernel in any case (≈ 0.4 s from a warm cache), e.g. before worker processes are
+    forked, so that they start with them.
     """
-    if _state["ready"]:
+    if _state["ready"] and (_state["loaded"] or not load_all):
         return
-    _drop_stale_entries()
-    warm = cache_is_warm()
-    if not warm and not quiet:
-        print(
-            f"motionopt: compiling dynamics kernels (once, ~{COMPILE_SECONDS} s)…",
-            file=sys.stderr,
-            flush=True,
-        )
     t0 = time.perf_counter()
-    if load_all or not warm:
+    if not _state["ready"]:
+        _drop_stale_entries()
+        warm = cache_is_warm()
+        if not warm and not quiet:
+            print(
+                f"motionopt: compiling dynamics kernels (once, ~{COMPILE_SECONDS} s)…",
+                file=sys.stderr,
+                flush=True,
+            )
+        _state["compiled"] = not warm
+    if load_all or _state["compiled"]:
         _call_all()
-    _state.update(ready=True, compiled=not warm, seconds=time.perf_counter() - t0)
+        _state["loaded"] = True
+    _state.update(ready=True, seconds=_state["seconds"] + time.perf_counter() - t0)
 
 
 def _call_all() -> None:
@@ -170,5 +174,6 @@ def _call_all() -> None:
 
 
 def status() -> dict:
-    """``{"ready", "compiled" (this process compiled rather than loaded), "seconds"}``."""
+    """``{"ready", "loaded" (every kernel is in this process), "compiled" (this process compiled
+    rather than loaded), "seconds"}``."""
     return dict(_state)
