@@ -4,7 +4,10 @@ robots/talos_arm_batch.toml (qf uniform inside the joint limits).
 
     .venv/bin/python scripts/bench_batch.py [--repeats 3] [--samples 40]
 
-Every timed run is one ``solve_many`` call (pool start-up included). Phase 1 times the local
+Phase 0 times ``motionopt batch`` as a user runs it (a new command each time, into a new folder,
+1 and 2 workers interleaved): the command's fixed costs — its imports and loading the kernels
+(once, before the workers fork) — are included. Every other timed run is one ``solve_many`` call in
+this process, which has solved before (pool start-up included). Phase 1 times the local
 pool alone (1 and 2 workers, and warm starts), interleaved and repeated; phase 2 starts a Dask
 LocalCluster (2 worker processes, outside the timings, as a user's cluster would be) and times
 Dask against the 2-worker pool, interleaved, both while the cluster runs (its idle processes
@@ -21,7 +24,9 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -56,17 +61,39 @@ def _per_round(a: list[float], b: list[float]) -> str:
     return f"{statistics.median(ratios):.2f}x (median of the rounds' ratios: {', '.join(f'{x:.2f}' for x in ratios)})"
 
 
+def _command_line(workers: int) -> float:
+    """Wall time [s] of ``motionopt batch robots/talos_arm_batch.toml`` (a new process, a new folder)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "motionopt.cli", "batch", str(ROOT / "robots" / "talos_arm_batch.toml"),
+               "-o", str(Path(tmp) / "out"), "--workers", str(workers), "--quiet"]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+        return time.perf_counter() - t0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--samples", type=int, default=40)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--no-cli", action="store_true", help="skip phase 0 (motionopt batch as a command)")
     args = ap.parse_args()
     batch = read_batch(ROOT / "robots" / "talos_arm_batch.toml")
     tables = [it.table for it in batch.items[: args.samples]]
     options = dict(batch.solver)
     print(f"# bench_batch: {len(tables)} talos_arm problems, {options}")
     print(f"{source_state()}; {thread_settings()}; {os.cpu_count()} CPUs; load average {os.getloadavg()}")
+
+    if not args.no_cli:  # phase 0, while this process is idle
+        _command_line(1)  # the kernel cache and the file cache warm
+        cli: dict[int, list[float]] = {1: [], 2: []}
+        for _ in range(args.repeats):
+            for w in (1, 2):
+                cli[w].append(_command_line(w))
+        walls = "; ".join(f"{w} worker(s): median {statistics.median(v):.2f} ({', '.join(f'{x:.2f}' for x in v)})"
+                          for w, v in cli.items())  # fmt: skip
+        print(f"motionopt batch (the command, default warm start), wall [s]: {walls}; 2 workers over 1: "
+              f"{statistics.median(cli[1]) / statistics.median(cli[2]):.2f}x (medians), {_per_round(cli[1], cli[2])}")
 
     t_serial, serial = _timed(lambda: [motionopt.solve(build_problem(t), **options) for t in tables])
     print(f"serial in-process: {t_serial:.2f} s, mean iterations {np.mean([r.nit for r in serial]):.2f}")
