@@ -108,6 +108,10 @@ class Limits:
                 f"[{self.lower[bad]:g}, {self.upper[bad]:g}]"
             )
 
+    def __reduce__(self):
+        # rebuilt through __init__, so that the arrays are read-only again after pickling
+        return (type(self), (self.joint_names, self.lower, self.upper, self.velocity, self.acceleration, self.torque))
+
     # ---- construction ---------------------------------------------------------------------
     @classmethod
     def none(cls, joint_names) -> Limits:

@@ -129,6 +129,58 @@ def test_unknown_option_and_warm_start_are_refused():
         solve_many(_problems()[:1], warm_start="closest")
 
 
+def test_a_bad_option_value_is_refused_once_before_any_worker_starts(monkeypatch):
+    monkeypatch.setattr(WorkerPool, "__init__", lambda *a, **k: pytest.fail("a pool was started"))
+    with pytest.raises(motionopt.MotionoptError, match=r"^solve_many: .*'tol'"):
+        solve_many(_problems()[:2], tol="x")
+    bad = [dict(read_problem_file(LIFT), tf=-1.0)]  # nothing can be built: every result is a failure
+    assert [r.status for r in solve_many(bad)] == [FAILED]
+
+
+def test_a_robot_with_its_own_gravity_reaches_the_workers():
+    """A problem on ``robot.with_gravity(...)`` is solved under that gravity (a problem table
+    cannot say it: the worker used to reload the robot with the file's gravity)."""
+    base = lift()
+    weightless = base.robot.with_gravity(np.zeros(6))
+    problem = motionopt.MotionProblem(weightless, base.q0, base.qf, tf=base.tf, limits=None)
+    serial = motionopt.solve(problem)
+    (got,) = solve_many([problem], workers=1)
+    _same(got, serial)
+    assert abs(serial.fun - motionopt.solve(lift()).fun) > 1e-3  # gravity matters to this problem
+
+
+class _LostScheduler(ThreadPoolExecutor):
+    """An executor whose tasks after the first ``ok`` fail as a lost Dask connection does."""
+
+    def __init__(self, ok: int):
+        super().__init__(1)
+        self.ok = ok
+
+    def submit(self, fn, *args):
+        self.ok -= 1
+        if self.ok >= 0:
+            return super().submit(fn, *args)
+        return super().submit(_raise_stream_closed)
+
+
+def _raise_stream_closed():
+    raise OSError("Stream is closed")
+
+
+def test_an_executor_that_fails_stops_the_run_and_records_no_failure():
+    """Only a worker's death counts against a problem; an executor's own failure (a lost scheduler)
+    stops the run with one message, after delivering what finished, and records nothing as failed."""
+    problems = _problems()
+    seen = []
+    executor = _LostScheduler(ok=1)
+    try:
+        with pytest.raises(motionopt.MotionoptError, match=r"^the executor failed \(OSError: Stream is closed\)$"):
+            solve_many(problems, executor=executor, callback=lambda i, r: seen.append((i, r.status)))
+    finally:
+        executor.shutdown()
+    assert seen == [(0, 0)]  # the first problem, solved; none recorded as failed
+
+
 def test_warm_start_plan_is_nearest_earlier_problem():
     problems = _problems()
     seeds = plan_warm_starts(problems)
@@ -142,6 +194,39 @@ def test_warm_start_plan_is_nearest_earlier_problem():
     # a problem that could not be built (None) neither seeds nor is seeded; the others keep their plan
     gapped = plan_warm_starts([problems[0], None, *problems[1:]])
     assert gapped == [None, None, *(None if s is None else s + (s >= 1) for s in seeds[1:])]
+
+
+def _planned(qf, tf, m=9):
+    """What the plan reads of a problem: its inputs and its spline layout."""
+    from types import SimpleNamespace
+
+    robot = SimpleNamespace(joint_names=("shoulder", "elbow"))
+    return SimpleNamespace(q0=np.zeros(2), qf=np.asarray(qf, float), tf=tf, weights=np.ones(2), robot=robot,
+                           m=m, degree=3, boundary="rest")  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["random, two layouts", "grid (equal distances)"])
+def test_warm_start_plan_in_blocks_is_the_brute_force_rule(kind, monkeypatch):
+    """Blocks of distances (small blocks here, so that there are many) give exactly the seeds of the
+    rule applied one problem at a time: the nearest earlier compatible problem, the earliest of ties."""
+    monkeypatch.setattr("motionopt.batch.warm.PLAN_BLOCK_FLOATS", 200)
+    rng = np.random.default_rng(4)
+    if kind.startswith("random"):
+        problems = [_planned(rng.uniform(-1, 1, 2), rng.uniform(1, 2), m=9 if rng.random() < 0.7 else 11)
+                    for _ in range(300)]  # fmt: skip
+        problems[7] = None
+    else:
+        problems = [_planned([a, b], 1.0) for a in np.linspace(-1, 1, 9) for b in np.linspace(-1, 1, 9)]
+    ok = [i for i, p in enumerate(problems) if p is not None]
+    F = features([problems[i] for i in ok])
+    want: list = [None] * len(problems)
+    for k, i in enumerate(ok):
+        earlier = [(float(np.linalg.norm(F[j] - F[k])), ok[j]) for j in range(k) if problems[ok[j]].m == problems[i].m]
+        if earlier:
+            want[i] = min(earlier)[1]  # the smallest distance, then the smallest index
+    assert plan_warm_starts(problems) == want
+    if kind.startswith("grid"):
+        assert sum(s is not None for s in want) == len(want) - 1
 
 
 def test_warm_start_moves_the_neighbours_ends():
@@ -344,6 +429,21 @@ def test_batch_command_on_a_dask_scheduler(dask_cluster, tmp_path):
     bad = run_motionopt("batch", batch, "-o", tmp_path / "o2", "--scheduler", "tcp://127.0.0.1:9")
     assert bad.returncode == 2 and bad.stderr.startswith("motionopt: error: --scheduler tcp://127.0.0.1:9: cannot")
     assert bad.stderr.count("\n") == 1 and not (tmp_path / "o2").exists()
+
+
+def test_execute_keeps_only_what_seeding_needs():
+    """The run's own record of each outcome is its x and error (the whole outcome, with its sampled
+    motion and multipliers, goes to on_outcome): a long batch does not hold every motion."""
+    problems = _problems()[:3]
+    tasks = [Task(i, p.spec(), {}, trajectory=True) for i, p in enumerate(problems)]
+    full = []
+    pool = WorkerPool(1)
+    try:
+        out = execute(tasks, pool, on_outcome=full.append)
+    finally:
+        pool.close()
+    assert all(o.trajectory is not None and o.fields for o in full)
+    assert all(o.trajectory is None and not o.fields and not o.history and o.x is not None for o in out.values())
 
 
 def test_worker_undoes_a_small_malloc_trim_threshold():

@@ -295,3 +295,65 @@ def test_a_batch_writes_the_result_files_a_serial_solve_writes(tmp_path):
             assert sorted(x.files) == sorted(y.files)
             for name in x.files:
                 np.testing.assert_array_equal(x[name], y[name], err_msg=name)
+
+
+def test_bad_input_in_one_listed_problem_is_recorded_and_the_others_run(tmp_path):
+    """A [[problems]] entry with a tf that is not a number, a qf of the wrong length or a q0 that
+    is not numbers fails alone, with the reason in the index (one line each, no traceback)."""
+    batch = _batch_file(tmp_path, '[[problems]]\ntf = 1.0\n[[problems]]\ntf = "abc"\n'
+                                  '[[problems]]\nqf = [0.1]\n[[problems]]\nq0 = [0.1, "x"]\n')  # fmt: skip
+    r = run_motionopt("batch", batch, "-o", tmp_path / "out", "--workers", "1", "--quiet")
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    index = read_index(tmp_path / "out")
+    assert list(index["status"]) == ["converged", "failed", "failed", "failed"]
+    assert "'tf'" in index["message"][1] and "qf" in index["message"][2] and "q0" in index["message"][3]
+    assert np.isnan(index["tf"][1]) and np.isnan(index["qf[elbow]"][2]) and np.isnan(index["q0[shoulder]"][3])
+
+
+def test_a_lost_executor_stops_the_batch_keeps_what_finished_and_a_rerun_does_the_rest(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from motionopt.batch.run import run_batch
+
+    class LostAfterTwo(ThreadPoolExecutor):
+        calls = 0
+
+        def submit(self, fn, *args):
+            LostAfterTwo.calls += 1
+            return super().submit(fn if LostAfterTwo.calls <= 2 else _stream_closed, *args)
+
+    batch = read_batch(_batch_file(tmp_path, "samples = 6\nseed = 1\n[vary]\ntf = [0.8, 1.6]\n"))
+    out = tmp_path / "out"
+    executor = LostAfterTwo(1)
+    try:
+        with pytest.raises(MotionoptError, match=r"^the executor failed \(OSError: Stream is closed\); the 2 "):
+            run_batch(batch, out, executor=executor, warm_start="none", quiet=True)
+    finally:
+        executor.shutdown()
+    assert len(list((out / "results").glob("*.json"))) == 2 and not list((out / "failed").iterdir())
+    assert len(read_index(out)["id"]) == 2  # the index of what finished
+    report = run_batch(batch, out, workers=1, warm_start="none", quiet=True)
+    assert (report.skipped, report.solved, report.failed) == (2, 4, 0)
+
+
+def _stream_closed(*args):
+    raise OSError("Stream is closed")
+
+
+def test_retry_failed_reruns_a_failure_and_drops_its_record(tmp_path):
+    from motionopt.batch.dataset import write_failure
+    from motionopt.batch.run import run_batch
+
+    batch = read_batch(_batch_file(tmp_path, "[[problems]]\ntf = 1.0\n[[problems]]\ntf = 1.2\n"))
+    out = tmp_path / "out"
+    run_batch(batch, out, workers=1, warm_start="none", quiet=True)
+    lost = batch.items[1]
+    for suffix in (".json", ".npz"):
+        (out / "results" / f"{lost.id}{suffix}").unlink()
+    write_failure(out, lost.id, lost.table, "its worker process died twice (SIGKILL)")
+    again = run_batch(batch, out, workers=1, warm_start="none", quiet=True)
+    assert (again.skipped, again.solved) == (2, 0) and list(read_index(out)["status"]) == ["converged", "failed"]
+    retried = run_batch(batch, out, workers=1, warm_start="none", quiet=True, retry_failed=True)
+    assert (retried.skipped, retried.solved, retried.failed) == (1, 1, 0)
+    assert list(read_index(out)["status"]) == ["converged", "converged"]
+    assert not (out / "failed" / f"{lost.id}.json").exists()

@@ -103,6 +103,17 @@ def test_to_dict_round_trips_exactly_whatever_the_model():
     assert table["torque"]["wrist_3_joint"] is False and table["acceleration"]["elbow_joint"] == 5.0
 
 
+def test_pickling_keeps_the_values_and_the_arrays_read_only():
+    """A limited result comes back from a worker process pickled: its limits must stay immutable."""
+    import pickle
+
+    lim = Limits.from_dict({"scale": 0.9, "torque": {"wrist_3_joint": False}}, load_robot("ur5"))
+    back = pickle.loads(pickle.dumps(lim))
+    assert back == lim
+    for name in ("lower", "upper", "velocity", "acceleration", "torque"):
+        assert not getattr(back, name).flags.writeable, name
+
+
 def test_switches():
     robot = load_robot("ur5")
     assert Limits.from_dict(True, robot) == Limits.from_model(robot)

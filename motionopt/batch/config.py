@@ -210,6 +210,23 @@ def _base_vector(where: str, name: str, value, robot) -> list[float]:
     return [float(v) for v in value]
 
 
+def _input_vector(name: str, value, robot) -> list[float]:
+    """A problem's varied vector for the index; NaN where it is bad input (a ``[[problems]]``
+    entry's own value): that problem is then recorded as failed with the reason when it is
+    built, and the others run."""
+    try:
+        return _base_vector("", name, value, robot)
+    except (MotionoptError, TypeError, ValueError):
+        return [math.nan] * robot.nv
+
+
+def _input_number(value) -> float:
+    """A problem's tf for the index; NaN where it is not a number (see :func:`_input_vector`)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return math.nan
+    return float(value)
+
+
 def _check_inside_limits(where: str, axis: _Axis, robot, allow: bool) -> None:
     if allow or axis.name not in ("q0", "qf"):
         return
@@ -351,9 +368,9 @@ def _items(path: Path, base: dict, solver: dict, rows: list[dict], robot, raw_ro
         inputs: dict[str, Any] = {}
         for key in ("q0", "qf", "weights"):
             if any(c.startswith(f"{key}[") for c in columns):
-                vec = _base_vector(str(path), key, table.get(key), robot)
-                inputs.update({f"{key}[{j}]": float(x) for j, x in zip(robot.joint_names, vec)})
+                vec = _input_vector(key, table.get(key), robot)
+                inputs.update({f"{key}[{j}]": x for j, x in zip(robot.joint_names, vec)})
         if "tf" in columns:
-            inputs["tf"] = float(table["tf"])
+            inputs["tf"] = _input_number(table.get("tf"))
         items.append(BatchItem(pid, table, inputs))
     return Batch(path, base, solver, items, columns)

@@ -24,9 +24,10 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any
 
+from ..exceptions import MotionoptError
 from .worker import Outcome, Task, init_worker, run_tasks
 
-__all__ = ["WorkerPool", "chunk_size", "execute"]
+__all__ = ["ExecutorError", "WorkerPool", "chunk_size", "execute"]
 
 QUEUED_PER_WORKER = 2  # tasks in flight per worker slot
 # Aim of one task's solving time [s] when solves are short. A task costs the executor a fixed
@@ -36,6 +37,14 @@ QUEUED_PER_WORKER = 2  # tasks in flight per worker slot
 TASK_SECONDS = 0.2
 MAX_CHUNK = 16  # problems per task at most (a killed worker costs the retry of them all)
 RECENT_TIMES = 64  # solve times the chunk size is estimated from (the latest ones)
+# What a future raises when the process running its task died: a local pool's, and Dask's after
+# its own retries on other workers. Anything else (a lost scheduler connection, a closed stream)
+# is the executor failing: the run stops, and nothing is recorded as failed that did not run.
+WORKER_DIED = ("BrokenProcessPool", "KilledWorker")
+
+
+class ExecutorError(MotionoptError):
+    """The executor itself failed (not a worker process): the run stopped; what finished was delivered."""
 
 
 def chunk_size(ready: int, slots: int, solve_seconds: float | None) -> int:
@@ -61,8 +70,6 @@ class WorkerPool:
 
     def __init__(self, workers: int | None = None, executor: Executor | None = None):
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-            from ..exceptions import MotionoptError
-
             raise MotionoptError(f"workers must be a positive integer, got {workers!r}")
         self.owned = executor is None
         self.workers = workers or cpu_count()
@@ -150,7 +157,8 @@ def execute(
     warm_from: Callable[[int, Outcome], Any] | None = None,
     on_outcome: Callable[[Outcome], None] | None = None,
 ) -> dict[int, Outcome]:
-    """Run ``tasks`` (``None`` entries are skipped) on ``pool``; returns index → outcome.
+    """Run ``tasks`` (``None`` entries are skipped) on ``pool``; returns index → outcome (its
+    ``x`` and ``error``; ``on_outcome`` receives the whole outcome).
 
     Args:
         seeds: per task, the index of the task whose solution seeds it (or ``None``).
@@ -178,7 +186,8 @@ def execute(
         place(t.index, None if seeds is None else seeds[t.index])
 
     def finish(out: Outcome) -> None:
-        outcomes[out.index] = out
+        # kept: what seeding needs (a batch of 1e5 problems would otherwise hold every motion here)
+        outcomes[out.index] = Outcome(out.index, out.x, error=out.error)
         if on_outcome is not None:
             on_outcome(out)
         for child in waiting.pop(out.index, []):
@@ -224,16 +233,26 @@ def execute(
                 continue
             finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
             broken = False
+            failed: BaseException | None = None  # the executor's own failure
             for fut in finished:
                 chunk, attempt = in_flight.pop(fut)
                 try:
                     outs = fut.result()
-                except Exception as exc:  # the worker died (or the executor lost it)
+                except Exception as exc:
+                    if type(exc).__name__ not in WORKER_DIED:
+                        failed = failed or exc
+                        continue
                     broken = broken or type(exc).__name__ == "BrokenProcessPool"
                     lost(chunk, attempt, _died(exc))
                     continue
                 for out in outs:
                     arrived(out)
+            if failed is not None:
+                for fut in list(in_flight):  # keep what finished meanwhile
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        for out in fut.result():
+                            arrived(out)
+                raise ExecutorError(f"the executor failed ({_died(failed)})")
             if broken:
                 for fut in list(in_flight):  # the rest of a broken pool's tasks died with it
                     chunk, attempt = in_flight.pop(fut)

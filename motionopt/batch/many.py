@@ -86,6 +86,10 @@ def solve_many(
         raise MotionoptError(f"solve_many: unknown solver option {unknown[0]!r}{hint}")
     if warm_start not in WARM_STARTS:
         raise MotionoptError(f"solve_many: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
+    try:  # their values, once, as solve() would check them for every problem
+        SolverOptions().replace(**solver_options)
+    except MotionoptError as exc:
+        raise MotionoptError(f"solve_many: {exc}") from None
     given = list(problems)
     tables = [problem_table(p) for p in given]
     built: list[Any] = []
@@ -99,7 +103,10 @@ def solve_many(
         except MotionoptError as exc:
             built.append(None)
             failures[i] = Outcome(i, None, error=str(exc))
-    tasks = [None if i in failures else Task(i, t, dict(solver_options)) for i, t in enumerate(tables)]
+    robots = [getattr(p, "robot", None) if hasattr(p, "cost") else None for p in given]  # a caller's own robot
+    tasks = [
+        None if i in failures else Task(i, t, dict(solver_options), robot=robots[i]) for i, t in enumerate(tables)
+    ]
     seeds = None
     if warm_start == "nearest":
         seeds = plan_warm_starts(built)
@@ -117,8 +124,8 @@ def solve_many(
 
     for out in failures.values():
         on_outcome(out)
-    if not given:
-        return []
+    if all(t is None for t in tasks):  # nothing to solve (also no problems): no pool to start
+        return results
     pool = WorkerPool(workers, executor)
     interrupted = False
     try:

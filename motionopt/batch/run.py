@@ -20,12 +20,13 @@ from .dataset import (
     MANIFEST,
     MANIFEST_SCHEMA,
     RESULTS,
+    failure_path,
     read_record,
     result_path,
     write_failure,
     write_index,
 )
-from .executor import WorkerPool, execute
+from .executor import ExecutorError, WorkerPool, execute
 from .many import outcome_to_result
 from .progress import Progress
 from .warm import WARM_STARTS, plan_warm_starts
@@ -149,6 +150,7 @@ def run_batch(
         else:
             result = outcome_to_result(out, problems[out.index])
             save_result(result, result_path(outdir, it.id), trajectory=out.trajectory)
+            failure_path(outdir, it.id).unlink(missing_ok=True)  # a retried failure (--retry-failed) that solved
             records[out.index] = {"J": result.fun, "status": int(result.status), "iterations": int(result.nit),
                                   "time": float(result.time), "message": result.message}  # fmt: skip
             counts["solved"] += 1
@@ -175,6 +177,12 @@ def run_batch(
             execute(tasks, pool, seeds=seeds, done=done, warm_from=warm_from, on_outcome=on_outcome)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stop the workers, keep what finished
         interrupted = True
+    except ExecutorError as exc:  # e.g. the Dask scheduler went away: nothing is recorded as failed
+        finished = counts["solved"] + counts["failed"]
+        raise MotionoptError(
+            f"{exc}; the {finished} problems finished in this run are in {outdir}: "
+            "rerun the same command to do the rest"
+        ) from None
     finally:
         if pool is not None:
             pool.close(kill=interrupted)

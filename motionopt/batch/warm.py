@@ -36,21 +36,34 @@ def _compatible_key(p) -> tuple:
     return (tuple(p.robot.joint_names), p.m, p.degree, p.boundary)
 
 
+PLAN_BLOCK_FLOATS = 1 << 18  # differences held at once while planning (2 MB: 4000 problems 0.22 s, 10 000 1.3 s)
+
+
 def plan_warm_starts(problems: Sequence) -> list[int | None]:
     """For each problem, the index of its seed (the nearest earlier compatible problem in
-    :func:`features`), or ``None`` for a cold start (the first of each compatible group).
+    :func:`features`, the earliest of equally near ones), or ``None`` for a cold start (the
+    first of each compatible group).
 
     A ``None`` entry (a problem that could not be built) neither seeds nor is seeded; the
-    others are planned among themselves, their indices those of ``problems``.
+    others are planned among themselves, their indices those of ``problems``. The distances
+    of a block of problems to all earlier ones are computed at once (O(n²) arithmetic in
+    numpy, in blocks of :data:`PLAN_BLOCK_FLOATS`).
     """
     ok = [i for i, p in enumerate(problems) if p is not None]
     built = [problems[i] for i in ok]
     F = features(built)
-    keys = [_compatible_key(p) for p in built]
+    groups: dict[tuple, list[int]] = {}
+    for k, p in enumerate(built):
+        groups.setdefault(_compatible_key(p), []).append(k)
     seeds: list[int | None] = [None] * len(problems)
-    for k in range(len(built)):
-        earlier = [j for j in range(k) if keys[j] == keys[k]]
-        if earlier:
-            d = np.linalg.norm(F[earlier] - F[k], axis=1)
-            seeds[ok[k]] = ok[earlier[int(np.argmin(d))]]  # ties: the earliest
+    for members in groups.values():
+        G = F[members]  # (n, d) this group's features, in list order
+        n = len(members)
+        block = max(1, min(n, PLAN_BLOCK_FLOATS // max(1, n * G.shape[1])))
+        for b in range(1, n, block):  # the group's first problem starts cold
+            rows = np.arange(b, min(n, b + block))
+            dist = np.linalg.norm(G[None, : rows[-1]] - G[rows, None], axis=-1)  # (rows, earlier)
+            dist[np.arange(rows[-1])[None, :] >= rows[:, None]] = np.inf  # only earlier problems
+            for r, j in zip(rows, np.argmin(dist, axis=1)):  # argmin: the earliest of equal ones
+                seeds[ok[members[r]]] = ok[members[int(j)]]
     return seeds

@@ -40,6 +40,10 @@ class Task:
         trajectory: also sample the solved motion as a result file's NPZ holds it
             (:func:`~motionopt.resultfile.result_trajectory`), so that the process writing the
             files runs no dynamics.
+        robot: the caller's :class:`~motionopt.robot.Robot` when a problem was given as a
+            ``MotionProblem`` (its gravity may differ from the file's, ``Robot.with_gravity``);
+            it pickles by what it was loaded from and is reloaded once per process and checked
+            against the caller's. ``None``: the robot the table names.
     """
 
     index: int
@@ -48,6 +52,7 @@ class Task:
     warm: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     attempt: int = 0
     trajectory: bool = False
+    robot: Any = None
 
 
 @dataclass
@@ -145,7 +150,7 @@ def run_task(task: Task) -> Outcome:
     from ..solvers import solve
 
     try:
-        problem = build_problem(task.spec)
+        problem = build_problem(task.spec, robot=task.robot)
         x0 = None if task.warm is None else warm_start_x(problem, *task.warm)
         result = solve(problem, x0=x0, **task.options)
         trajectory = result_trajectory(result) if task.trajectory else None
