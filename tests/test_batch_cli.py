@@ -313,6 +313,7 @@ def test_bad_input_in_one_listed_problem_is_recorded_and_the_others_run(tmp_path
 def test_a_lost_executor_stops_the_batch_keeps_what_finished_and_a_rerun_does_the_rest(tmp_path):
     from concurrent.futures import ThreadPoolExecutor
 
+    from motionopt.batch.executor import ExecutorError
     from motionopt.batch.run import run_batch
 
     class LostAfterTwo(ThreadPoolExecutor):
@@ -326,7 +327,7 @@ def test_a_lost_executor_stops_the_batch_keeps_what_finished_and_a_rerun_does_th
     out = tmp_path / "out"
     executor = LostAfterTwo(1)
     try:
-        with pytest.raises(MotionoptError, match=r"^the executor failed \(OSError: Stream is closed\); the 2 "):
+        with pytest.raises(ExecutorError, match=r"^the executor failed \(OSError: Stream is closed\); the 2 "):
             run_batch(batch, out, executor=executor, warm_start="none", quiet=True)
     finally:
         executor.shutdown()
@@ -357,3 +358,49 @@ def test_retry_failed_reruns_a_failure_and_drops_its_record(tmp_path):
     assert (retried.skipped, retried.solved, retried.failed) == (1, 1, 0)
     assert list(read_index(out)["status"]) == ["converged", "converged"]
     assert not (out / "failed" / f"{lost.id}.json").exists()
+
+
+_CLUSTER = """
+import sys, time, distributed
+if __name__ == "__main__":
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0", death_timeout=30)
+    print(cluster.scheduler_address, flush=True)
+    time.sleep(300)
+"""
+
+
+def test_losing_the_dask_scheduler_mid_batch_is_one_line_and_keeps_what_finished(tmp_path):
+    """The whole cluster is killed while the batch runs on it: the command ends with one line (no
+    Dask log, no traceback) and exit 2, the finished results and their index are kept, nothing is
+    recorded as failed, and a rerun on local workers does the rest."""
+    script = tmp_path / "cluster.py"
+    script.write_text(_CLUSTER, encoding="utf-8")
+    cluster = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                               text=True, start_new_session=True)  # fmt: skip
+    try:
+        address = cluster.stdout.readline().strip()
+        assert address.startswith("tcp://127.0.0.1:"), address
+        batch = _batch_file(tmp_path, "samples = 300\nseed = 5\n[vary]\ntf = [0.8, 1.6]\n")
+        out = tmp_path / "out"
+        proc = _popen(batch, out, "--quiet", "--scheduler", address)
+        try:
+            assert _wait_for_results(out, 3, proc) < 300, "finished before the cluster could be killed"
+            os.killpg(cluster.pid, signal.SIGKILL)
+            _, stderr = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        if cluster.poll() is None:
+            os.killpg(cluster.pid, signal.SIGKILL)
+        cluster.wait(timeout=30)
+    assert proc.returncode == 2, stderr
+    assert stderr.count("\n") == 1
+    assert stderr.startswith(f"motionopt: error: --scheduler {address}: the executor failed")
+    assert "rerun the same command" in stderr
+    done = len(list((out / "results").glob("[!.]*.json")))
+    assert 3 <= done < 300 and len(read_index(out)["id"]) == done and not list((out / "failed").iterdir())
+    r = run_motionopt("batch", batch, "-o", out, "--workers", "2", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{done} finished earlier, {300 - done} solved and 0 failed now" in r.stdout

@@ -179,7 +179,7 @@ def run_batch(
         interrupted = True
     except ExecutorError as exc:  # e.g. the Dask scheduler went away: nothing is recorded as failed
         finished = counts["solved"] + counts["failed"]
-        raise MotionoptError(
+        raise ExecutorError(
             f"{exc}; the {finished} problems finished in this run are in {outdir}: "
             "rerun the same command to do the rest"
         ) from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from ..batch.warm import WARM_STARTS
@@ -30,11 +31,16 @@ def scheduler_executor(address: str):
         client = Client(address, timeout="5s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise MotionoptError(f"--scheduler {address}: cannot connect to a Dask scheduler ({exc})") from None
+    # The client's reconnect attempts after losing the scheduler log tracebacks on stderr; the run
+    # reports that in one line instead (the executor failed; what finished is kept).
+    for name in [n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     return client.get_executor(), client
 
 
 def _batch(args) -> int:
     from ..batch.config import read_batch
+    from ..batch.executor import ExecutorError
     from ..batch.run import run_batch
 
     out = _check_outdir(args.output)
@@ -47,6 +53,8 @@ def _batch(args) -> int:
     try:
         report = run_batch(batch, out, workers=args.workers, executor=executor, warm_start=args.warm_start,
                            quiet=args.quiet, retry_failed=args.retry_failed)  # fmt: skip
+    except ExecutorError as exc:
+        raise MotionoptError(f"--scheduler {args.scheduler}: {exc}" if args.scheduler else str(exc)) from None
     finally:
         if client is not None:
             client.close()
