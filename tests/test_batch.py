@@ -181,6 +181,17 @@ def test_an_executor_that_fails_stops_the_run_and_records_no_failure():
     assert seen == [(0, 0)]  # the first problem, solved; none recorded as failed
 
 
+def test_an_executor_that_refuses_work_stops_the_run_and_records_no_failure():
+    """A caller's executor that no longer takes work (shut down, its cluster lost) stops the run
+    with one message; no problem is recorded as failed for it."""
+    executor = ThreadPoolExecutor(1)
+    executor.shutdown()
+    seen = []
+    with pytest.raises(motionopt.MotionoptError, match=r"^the executor refused new work \(shut down"):
+        solve_many(_problems()[:2], executor=executor, callback=lambda i, r: seen.append(i))
+    assert seen == []
+
+
 def test_warm_start_plan_is_nearest_earlier_problem():
     problems = _problems()
     seeds = plan_warm_starts(problems)

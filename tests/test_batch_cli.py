@@ -396,11 +396,12 @@ def test_losing_the_dask_scheduler_mid_batch_is_one_line_and_keeps_what_finished
             os.killpg(cluster.pid, signal.SIGKILL)
         cluster.wait(timeout=30)
     assert proc.returncode == 2, stderr
-    assert stderr.count("\n") == 1
-    assert stderr.startswith(f"motionopt: error: --scheduler {address}: the executor failed")
+    assert stderr.count("\n") == 1, stderr
+    assert stderr.startswith(f"motionopt: error: --scheduler {address}: the executor "), stderr  # failed / refused
     assert "rerun the same command" in stderr
     done = len(list((out / "results").glob("[!.]*.json")))
-    assert 3 <= done < 300 and len(read_index(out)["id"]) == done and not list((out / "failed").iterdir())
+    assert 3 <= done < 300 and len(read_index(out)["id"]) == done, (done, len(read_index(out)["id"]))
+    assert not list((out / "failed").iterdir())
     r = run_motionopt("batch", batch, "-o", out, "--workers", "2", "--quiet", timeout=300)
     assert r.returncode == 0, r.stderr
     assert f"{done} finished earlier, {300 - done} solved and 0 failed now" in r.stdout

@@ -215,10 +215,20 @@ def execute(
             else:
                 finish(Outcome(i, None, error=f"its worker process died twice ({reason})"))
 
+    def deliver_done() -> None:
+        """Hand on what finished among the tasks in flight (before the run stops)."""
+        for fut in list(in_flight):
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                in_flight.pop(fut)
+                for out in fut.result():
+                    arrived(out)
+
     def send(chunk: list[int], attempt: int) -> None:
-        fut = _submit(pool, [task_for(i, attempt) for i in chunk], finish)
-        if fut is not None:
-            in_flight[fut] = (chunk, attempt)
+        try:
+            in_flight[_submit(pool, [task_for(i, attempt) for i in chunk])] = (chunk, attempt)
+        except ExecutorError:
+            deliver_done()
+            raise
 
     try:
         while ready or in_flight or suspects:
@@ -248,10 +258,7 @@ def execute(
                 for out in outs:
                     arrived(out)
             if failed is not None:
-                for fut in list(in_flight):  # keep what finished meanwhile
-                    if fut.done() and not fut.cancelled() and fut.exception() is None:
-                        for out in fut.result():
-                            arrived(out)
+                deliver_done()
                 raise ExecutorError(f"the executor failed ({_died(failed)})")
             if broken:
                 for fut in list(in_flight):  # the rest of a broken pool's tasks died with it
@@ -276,12 +283,16 @@ def execute(
     return outcomes
 
 
-def _submit(pool: WorkerPool, tasks: list[Task], finish: Callable[[Outcome], None]) -> Future | None:
+def _submit(pool: WorkerPool, tasks: list[Task]) -> Future:
+    """Submit, replacing a broken local pool once; a caller's executor that refuses the work
+    (shut down, or its cluster lost) stops the run as :class:`ExecutorError`, like a failed task."""
     try:
         return pool.submit(tasks)
-    except RuntimeError as exc:  # a broken or shut-down executor refuses new work
+    except RuntimeError:  # a broken or shut-down executor refuses new work
         if pool.renew():
             return pool.submit(tasks)
-        for task in tasks:
-            finish(Outcome(task.index, None, error=f"the executor refused the task ({_died(exc)})"))
-        return None
+        raise ExecutorError("the executor refused new work (shut down, or its cluster lost)") from None
+    except Exception as exc:
+        if pool.owned:
+            raise
+        raise ExecutorError(f"the executor refused new work ({_died(exc)})") from None
