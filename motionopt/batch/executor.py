@@ -8,8 +8,10 @@ known, short solves go in chunks of several problems per task (:func:`chunk_size
 the executor's cost per task is shared. A problem whose worker process dies (killed, out of
 memory) — or that was in flight in a local pool that broke — is retried once on its own, so
 that a second death is certainly its own; then it is recorded as failed with the reason. A
-local pool that breaks is replaced. Ctrl-C (``KeyboardInterrupt``) stops the local pool's
-workers at once and propagates.
+local pool that breaks is replaced. An executor that fails by itself (anything else its
+futures raise, e.g. a lost Dask scheduler, or refusing new work) stops the run with
+:class:`ExecutorError` once what finished is handed on; nothing is recorded as failed for it.
+Ctrl-C (``KeyboardInterrupt``) stops the local pool's workers at once and propagates.
 """
 
 from __future__ import annotations
