@@ -263,13 +263,10 @@ def execute(
                 deliver_done()
                 raise ExecutorError(f"the executor failed ({_died(failed)})")
             if broken:
-                for fut in list(in_flight):  # the rest of a broken pool's tasks died with it
-                    chunk, attempt = in_flight.pop(fut)
-                    if fut.done() and not fut.cancelled() and fut.exception() is None:
-                        for out in fut.result():
-                            arrived(out)
-                    else:
-                        lost(chunk, attempt, "BrokenProcessPool")
+                deliver_done()
+                for chunk, attempt in in_flight.values():  # the rest of a broken pool's tasks died with it
+                    lost(chunk, attempt, "BrokenProcessPool")
+                in_flight.clear()
                 if not pool.renew():
                     # a caller's executor that broke: every problem left fails, including those that
                     # become ready as their seeds fail here (finish places a failed seed's children)

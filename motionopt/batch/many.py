@@ -93,17 +93,18 @@ def solve_many(
     given = list(problems)
     tables = [problem_table(p) for p in given]
     built: list[Any] = []
+    robots: list[Any] = [None] * len(given)  # a caller's own robot (its gravity may not be the file's)
     failures: dict[int, Outcome] = {}
     for i, (p, table) in enumerate(zip(given, tables)):
         if hasattr(p, "cost"):
             built.append(p)
+            robots[i] = p.robot
             continue
         try:
             built.append(build_problem(table))
         except MotionoptError as exc:
             built.append(None)
             failures[i] = Outcome(i, None, error=str(exc))
-    robots = [getattr(p, "robot", None) if hasattr(p, "cost") else None for p in given]  # a caller's own robot
     tasks = [
         None if i in failures else Task(i, t, dict(solver_options), robot=robots[i]) for i, t in enumerate(tables)
     ]
